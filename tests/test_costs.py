@@ -9,13 +9,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from redres.costs import COSTS, Cost, KinematicPoint, WeightedSum, build_cost
+from redres.costs import COSTS, Cost, KinematicPoints, WeightedSum, build_cost
 from redres.exceptions import ConfigError, CostNotFound
 
 from conftest import VARIANTS, load_variant
 from reference import prrr_closed_form as cf
 
 REDUNDANT_VARIANTS = [v for v in VARIANTS if VARIANTS[v]]
+
+
+def _at(cost, robot, q):
+    """Value and gradient of ``cost`` at one configuration."""
+    values, gradients = cost.evaluate(KinematicPoints(robot, q))
+    assert values.shape == (1,) and gradients.shape == (1, len(robot.redundant_names))
+    return values[0], gradients[0]
 
 
 def _cases(robot, count: int, seed: int):
@@ -39,13 +46,13 @@ def test_gradient_matches_finite_differences(variant, name):
     cost = COSTS.get(name)(robot)
     step = 1e-6
     for pose, zeta, q in _cases(robot, 8, seed=11):
-        value, gradient = cost.evaluate(KinematicPoint(robot, q))
+        value, gradient = _at(cost, robot, q)
         numeric = np.empty_like(gradient)
         for j in range(len(zeta)):
             offset = np.zeros(len(zeta))
             offset[j] = step
-            plus = cost.evaluate(KinematicPoint(robot, robot.inverse_kinematics(pose, zeta + offset, q_guess=q)))[0]
-            minus = cost.evaluate(KinematicPoint(robot, robot.inverse_kinematics(pose, zeta - offset, q_guess=q)))[0]
+            plus = _at(cost, robot, robot.inverse_kinematics(pose, zeta + offset, q_guess=q))[0]
+            minus = _at(cost, robot, robot.inverse_kinematics(pose, zeta - offset, q_guess=q))[0]
             numeric[j] = (plus - minus) / (2 * step)
         scale = max(1.0, np.abs(numeric).max())
         np.testing.assert_allclose(gradient, numeric, atol=1e-6 * scale, rtol=1e-6)
@@ -67,31 +74,42 @@ def test_values_match_the_paper_formulas(variant):
     zeta_max = 0.2492
     for pose, zeta, q in _cases(robot, 5, seed=5):
         full, theta, beta = _closed_form_values(robot, variant, pose, zeta, q)
-        point = KinematicPoint(robot, q)
         h2 = -np.sum((l_t - cf.distances_AC(pose, full)) ** 2)                          # eq. 21
         h3 = np.sum(1 / (zeta - zeta_max) - 1 / (zeta + zeta_max))                      # eq. 22
         singular = np.linalg.svd(cf.jacobian(pose, full, theta, beta, VARIANTS[variant]), compute_uv=False)
         h1 = -singular[0] / (singular[1] * singular[2])                                  # eq. 19
-        assert COSTS.get("link_distance")(robot).evaluate(point)[0] == pytest.approx(h2, rel=1e-10, abs=1e-14)
-        assert COSTS.get("stroke_barrier")(robot).evaluate(point)[0] == pytest.approx(h3, rel=1e-12)
-        assert COSTS.get("jacobian_isotropy")(robot).evaluate(point)[0] == pytest.approx(h1, rel=1e-9)
+        assert _at(COSTS.get("link_distance")(robot), robot, q)[0] == pytest.approx(h2, rel=1e-10, abs=1e-14)
+        assert _at(COSTS.get("stroke_barrier")(robot), robot, q)[0] == pytest.approx(h3, rel=1e-12)
+        assert _at(COSTS.get("jacobian_isotropy")(robot), robot, q)[0] == pytest.approx(h1, rel=1e-9)
+
+
+@pytest.mark.parametrize("variant", REDUNDANT_VARIANTS)
+def test_a_batch_gives_what_each_configuration_gives(variant):
+    robot = load_variant(variant)
+    cost = build_cost(robot, {"jacobian_isotropy": 0.75, "link_distance": 75.0, "stroke_barrier": 0.025})
+    configurations = np.array([q for _, _, q in _cases(robot, 6, seed=3)])
+    values, gradients = cost.evaluate(KinematicPoints(robot, configurations))
+    for k, q in enumerate(configurations):
+        value, gradient = _at(cost, robot, q)
+        assert values[k] == pytest.approx(value, rel=1e-12)
+        np.testing.assert_allclose(gradients[k], gradient, rtol=1e-10, atol=1e-12 * np.abs(gradient).max())
 
 
 def test_barrier_is_minus_infinity_outside_the_stroke():
     robot = load_variant("PRRR+2RRR")
     q = robot.inverse_kinematics([0.0, 0.0, 0.0], [0.0])
     q[robot.redundant_q] = 0.26  # beyond the 0.2492 m stroke (not closed: only the barrier reads it)
-    assert COSTS.get("stroke_barrier")(robot).evaluate(KinematicPoint(robot, q))[0] == -np.inf
+    assert _at(COSTS.get("stroke_barrier")(robot), robot, q)[0] == -np.inf
 
 
 def test_weighted_sum_is_the_sum_of_its_terms():
     robot = load_variant("3PRRR")
     q = _cases(robot, 1, seed=2)[0][2]
     weights = {"jacobian_isotropy": 0.5, "link_distance": 3.0, "stroke_barrier": 0.01}
-    total, gradient = build_cost(robot, weights).evaluate(KinematicPoint(robot, q))
+    total, gradient = _at(build_cost(robot, weights), robot, q)
     expected_value, expected_gradient = 0.0, 0.0
     for name, weight in weights.items():
-        value, term = COSTS.get(name)(robot).evaluate(KinematicPoint(robot, q))
+        value, term = _at(COSTS.get(name)(robot), robot, q)
         expected_value, expected_gradient = expected_value + weight * value, expected_gradient + weight * term
     assert total == pytest.approx(expected_value, rel=1e-12)
     np.testing.assert_allclose(gradient, expected_gradient, rtol=1e-12)
@@ -103,12 +121,12 @@ def test_user_cost_registers_by_name_and_is_used():
     class CentredCarriages(Cost):
         name = "test_centred_carriages"
 
-        def evaluate(self, point):
-            return -float(point.redundant @ point.redundant), -2.0 * point.redundant
+        def evaluate(self, points):
+            return -np.sum(points.redundant**2, axis=1), -2.0 * points.redundant
 
     COSTS.register("test_centred_carriages")(CentredCarriages)
     q = robot.inverse_kinematics([0.0, 0.0, 0.0], [0.1, 0.0, -0.1])
-    value, gradient = build_cost(robot, {"test_centred_carriages": 2.0}).evaluate(KinematicPoint(robot, q))
+    value, gradient = _at(build_cost(robot, {"test_centred_carriages": 2.0}), robot, q)
     assert value == pytest.approx(-0.04)
     np.testing.assert_allclose(gradient, [-0.4, 0.0, 0.4])
 

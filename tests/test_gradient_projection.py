@@ -1,12 +1,14 @@
-"""Gradient projection: the reference tracks the task exactly, climbs H, and starts at a maximum."""
+"""Gradient projection: the reference tracks the task, solves implicit Euler, converges to the flow
+(against scipy's stiff ODE solver), climbs H, and starts at a maximum."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.optimize
 
-from redres.costs import PAPER_WEIGHTS, KinematicPoint, build_cost
+from redres.costs import PAPER_WEIGHTS, KinematicPoints, build_cost
 from redres.exceptions import ConfigError
 from redres.redundancy import gradient_projection, maximize_at_pose
 from redres.tasks import Task, quintic_segments
@@ -26,22 +28,57 @@ def robot():
     return load_variant("2PRRR+RRR")
 
 
-def test_reference_tracks_the_task_and_follows_euler_steps():
+def _at(cost, robot, q):
+    values, gradients = cost.evaluate(KinematicPoints(robot, q))
+    return values[0], gradients[0]
+
+
+def test_reference_tracks_the_task_and_solves_implicit_euler():
     robot = load_variant("3PRRR")
     task = _task([[0.0, 0.0, 0.0], [0.03, -0.02, 0.15]], [0.2])
     cost = build_cost(robot, SI_WEIGHTS)
-    reference = gradient_projection(robot, cost, task, max_step=1.0)
-    assert reference.substeps == task.stages
+    reference = gradient_projection(robot, cost, task)
+    assert reference.residual <= 1e-9
     for k in range(task.stages + 1):
         q = reference.q[k]
         np.testing.assert_allclose(robot.pose(q), task.poses[k], atol=1e-10)
         assert np.abs(robot.loop_residual(q)).max() < 1e-10
         np.testing.assert_allclose(robot.redundant(q), reference.zeta[k], atol=1e-12)
-    for k in (0, 17, task.stages - 1):
-        value, gradient = cost.evaluate(KinematicPoint(robot, reference.q[k]))
-        np.testing.assert_allclose(reference.zeta[k + 1] - reference.zeta[k], task.dt * gradient, rtol=1e-9,
-                                   atol=1e-15)
+    for k in (1, 17, task.stages):  # one configuration at a time, independently of the batch
+        value, gradient = _at(cost, robot, reference.q[k])
+        np.testing.assert_allclose(reference.zeta[k] - reference.zeta[k - 1], task.dt * gradient, atol=1e-9)
         assert value == pytest.approx(reference.cost[k], rel=1e-12)
+
+
+def _flow_solution(robot, cost, start, end, duration, zeta0, q0, times):
+    """zeta' = grad H along the quintic from ``start`` to ``end``, by scipy's Radau (stiff) solver."""
+    start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    last = {"q": q0}
+
+    def right_side(t, zeta):
+        tau = t / duration
+        pose = start + (end - start) * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+        last["q"] = robot.inverse_kinematics(pose, zeta, q_guess=last["q"], mode=robot.home_mode)
+        return _at(cost, robot, last["q"])[1]
+
+    solution = scipy.integrate.solve_ivp(right_side, (0.0, duration), zeta0, method="Radau", t_eval=times,
+                                         rtol=1e-8, atol=1e-11)
+    assert solution.success
+    return solution.y.T
+
+
+def test_reference_converges_to_the_flow_at_first_order():
+    robot = load_variant("3PRRR")
+    cost = build_cost(robot, SI_WEIGHTS)
+    start, end, duration = [0.0, 0.0, 0.0], [0.02, -0.015, 0.15], 0.06
+    errors = []
+    for dt in (0.004, 0.002):
+        task = _task([start, end], [duration], dt=dt)
+        reference = gradient_projection(robot, cost, task)
+        exact = _flow_solution(robot, cost, start, end, duration, reference.zeta[0], reference.q[0], task.time)
+        errors.append(np.abs(reference.zeta - exact).max())
+    assert errors[1] < 2e-4  # [m]: a first-order method at 2 ms on a fast motion
+    assert 1.6 < errors[0] / errors[1] < 2.4  # halving the step halves the error
 
 
 def test_start_is_a_local_maximum_found_by_an_independent_optimiser(robot):
@@ -49,11 +86,11 @@ def test_start_is_a_local_maximum_found_by_an_independent_optimiser(robot):
     pose = np.array([0.01, 0.02, 0.05])
     q0 = robot.inverse_kinematics(pose, np.zeros(2))
     zeta, q = maximize_at_pose(robot, cost, pose, np.zeros(2), q0, robot.home_mode)
-    value, gradient = cost.evaluate(KinematicPoint(robot, q))
+    value, gradient = _at(cost, robot, q)
     assert np.linalg.norm(gradient) < 1e-6
 
     def negative(z):
-        return -cost.evaluate(KinematicPoint(robot, robot.inverse_kinematics(pose, z, q_guess=q0)))[0]
+        return -_at(cost, robot, robot.inverse_kinematics(pose, z, q_guess=q0))[0]
 
     other = scipy.optimize.minimize(negative, np.zeros(2), method="Nelder-Mead",
                                     options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 4000})

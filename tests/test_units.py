@@ -28,9 +28,9 @@ def test_singular_values_of_j_match_the_papers_description_in_si_not_in_mm():
 
 def test_barrier_push_five_centimetres_from_the_stroke_end():
     """README: in SI, c3 = 0.025 pushes back at about 10 m/s 5 cm from a stroke end."""
-    from redres.costs import COSTS, KinematicPoint
+    from redres.costs import COSTS, KinematicPoints
 
     robot = load_variant("PRRR+2RRR")
     q = robot.inverse_kinematics([0.0, 0.0, 0.0], [0.2])
-    gradient = COSTS.get("stroke_barrier")(robot).evaluate(KinematicPoint(robot, q))[1]
+    gradient = COSTS.get("stroke_barrier")(robot).evaluate(KinematicPoints(robot, q))[1][0]
     assert 0.025 * gradient[0] == pytest.approx(-10.2, rel=1e-2)

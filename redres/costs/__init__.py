@@ -2,9 +2,9 @@
 
 from . import jacobian_isotropy, link_distance, stroke_barrier  # noqa: F401  (register the costs)
 from .cost import COSTS, Cost, WeightedSum, build_cost
-from .point import KinematicPoint
+from .point import KinematicPoints
 
 PAPER_WEIGHTS = {"jacobian_isotropy": 0.75, "link_distance": 75.0, "stroke_barrier": 0.025}
 """Table 2's c1, c2, c3 as printed, keyed by cost name (see the README on their units)."""
 
-__all__ = ["COSTS", "PAPER_WEIGHTS", "Cost", "KinematicPoint", "WeightedSum", "build_cost"]
+__all__ = ["COSTS", "PAPER_WEIGHTS", "Cost", "KinematicPoints", "WeightedSum", "build_cost"]

@@ -6,8 +6,11 @@ subclassing :class:`Cost` and registering it::
 
     @COSTS.register("my_cost")
     class MyCost(Cost):
-        def evaluate(self, point):
-            return value, gradient  # gradient with respect to the redundant joints
+        def evaluate(self, points):
+            return values, gradients  # shapes (N,) and (N, redundancy)
+
+Costs are evaluated at N configurations at once (a whole trajectory): write them with
+numpy operations over the leading axis.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 from ..exceptions import ConfigError, CostNotFound
 from ..model.robot_model import RobotModel
 from ..registry import Registry
-from .point import KinematicPoint
+from .point import KinematicPoints
 
 COSTS: Registry[type["Cost"]] = Registry("cost", CostNotFound)
 """Registered cost classes by name."""
@@ -44,8 +47,8 @@ class Cost(ABC):
         self.robot = robot
 
     @abstractmethod
-    def evaluate(self, point: KinematicPoint) -> tuple[float, np.ndarray]:
-        """Value and gradient with respect to the redundant joints, shape (redundancy,).
+    def evaluate(self, points: KinematicPoints) -> tuple[np.ndarray, np.ndarray]:
+        """Values (N,) and gradients with respect to the redundant joints (N, redundancy).
 
         A value of -inf (with any gradient) marks an inadmissible point.
         """
@@ -69,19 +72,19 @@ class WeightedSum(Cost):
                 raise ConfigError(f"weight of cost {cost.name!r} must be finite and >= 0, got {weight}")
         self.terms = terms
 
-    def evaluate(self, point: KinematicPoint) -> tuple[float, np.ndarray]:
-        total, gradient = 0.0, np.zeros(len(point.redundant))
+    def evaluate(self, points: KinematicPoints) -> tuple[np.ndarray, np.ndarray]:
+        total, gradient = np.zeros(len(points)), np.zeros(points.redundant.shape)
         for weight, cost in self.terms:
             if weight == 0.0:
                 continue
-            value, term_gradient = cost.evaluate(point)
+            value, term_gradient = cost.evaluate(points)
             total += weight * value
             gradient += weight * term_gradient
         return total, gradient
 
-    def values(self, point: KinematicPoint) -> dict[str, float]:
-        """Each term's unweighted value, by cost name."""
-        return {cost.name: cost.evaluate(point)[0] for _, cost in self.terms}
+    def values(self, points: KinematicPoints) -> dict[str, np.ndarray]:
+        """Each term's unweighted values (N,), by cost name."""
+        return {cost.name: cost.evaluate(points)[0] for _, cost in self.terms}
 
 
 def build_cost(robot: RobotModel, weights: dict[str, float], options: dict[str, dict] | None = None) -> WeightedSum:

@@ -1,11 +1,16 @@
 r"""H1 (eq. 19): reward a well-conditioned closed-chain Jacobian.
 
-.. math:: H_1 = -\frac{\sigma_1(J)}{\sigma_2(J) \cdots \sigma_m(J)}
+.. math:: H_1 = -\frac{\sigma_1(J)}{\sigma_2(J) \cdots \sigma_m(J)} = -\frac{\lambda_1(G)}{\sqrt{\det G}},
+   \qquad G = J J^T,
 
-which is the paper's :math:`-\sigma_1/(\sigma_2\sigma_3)` for a 3-DOF task. It tends to
-:math:`-\infty` at a singularity of J and is largest when the singular values are close.
-Its gradient uses :math:`d\sigma_k = u_k^T\, dJ\, v_k` with the exact dJ/dzeta of
-:meth:`redres.model.RobotModel.redundancy_derivatives`.
+which is the paper's :math:`-\sigma_1/(\sigma_2\sigma_3)` for a 3-DOF task (the
+:math:`\lambda_k = \sigma_k^2` are the eigenvalues of G). It tends to :math:`-\infty` at a
+singularity of J and is largest when the singular values are close. With :math:`u_1`
+the top eigenvector of G and :math:`dG = dJ\,J^T + J\,dJ^T`,
+:math:`d\lambda_1 = 2 u_1^T dJ\, J^T u_1` and :math:`d \log\det G = 2\,\mathrm{tr}(G^{-1} dJ\, J^T)`,
+with the exact dJ/dzeta of :meth:`redres.model.RobotModel.redundancy_derivatives`.
+The eigenvalues of G carry the square of J's condition number: H1 keeps about
+16 - 2 log10(cond J) significant digits (14 on the 3PRRR's pick-and-place).
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .cost import COSTS, Cost
-from .point import KinematicPoint
+from .point import KinematicPoints
 
 
 @COSTS.register("jacobian_isotropy")
@@ -22,12 +27,16 @@ class JacobianIsotropy(Cost):
 
     name = "jacobian_isotropy"
 
-    def evaluate(self, point: KinematicPoint) -> tuple[float, np.ndarray]:
-        left, singular, right = np.linalg.svd(point.jacobian, full_matrices=False)
-        if singular[-1] <= 0.0:
-            return -np.inf, np.zeros(len(point.redundant))
-        value = -singular[0] / np.prod(singular[1:])
-        # d sigma_k / d zeta_j = u_k^T dJ_j v_k, for all j, k at once
-        d_singular = np.einsum("ik,jil,kl->jk", left, point.jacobian_derivatives, right)
-        relative = d_singular[:, 0] / singular[0] - (d_singular[:, 1:] / singular[1:]).sum(axis=1)
-        return float(value), value * relative
+    def evaluate(self, points: KinematicPoints) -> tuple[np.ndarray, np.ndarray]:
+        jacobian = points.jacobian
+        eigenvalues, vectors = np.linalg.eigh(jacobian @ np.swapaxes(jacobian, 1, 2))
+        admissible = eigenvalues[:, 0] > 0.0
+        eigenvalues = np.where(admissible[:, None], eigenvalues, 1.0)
+        value = -eigenvalues[:, -1] / np.sqrt(np.prod(eigenvalues, axis=1))
+        top = vectors[:, :, -1]  # u_1, (N, m)
+        inverse = (vectors / eigenvalues[:, None, :]) @ np.swapaxes(vectors, 1, 2)  # G^-1
+        # dH1/dzeta_j = 2 H1 sum_ab dJ_j[a, b] W[a, b], W = u1 (J^T u1)^T / lambda_1 - G^-1 J / 2
+        top_row = (top[:, None, :] @ jacobian)[:, 0]  # (J^T u1)^T, (N, actuators)
+        weights = top[:, :, None] * top_row[:, None, :] / eigenvalues[:, -1, None, None] - 0.5 * inverse @ jacobian
+        gradient = 2.0 * value[:, None] * np.sum(points.jacobian_derivatives * weights[:, None], axis=(2, 3))
+        return np.where(admissible, value, -np.inf), np.where(admissible[:, None], gradient, 0.0)

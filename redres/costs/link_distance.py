@@ -15,7 +15,7 @@ import numpy as np
 from ..exceptions import ConfigError
 from ..model.robot_model import RobotModel
 from .cost import COSTS, Cost
-from .point import KinematicPoint
+from .point import KinematicPoints
 
 
 @COSTS.register("link_distance")
@@ -34,11 +34,11 @@ class LinkDistance(Cost):
         robot.track_frames(self.frames)
         self.references = np.array([pair.reference for pair in pairs])
 
-    def evaluate(self, point: KinematicPoint) -> tuple[float, np.ndarray]:
-        positions, derivatives = point.frame_positions(self.frames)
-        offsets = positions[1::2] - positions[0::2]
-        d_offsets = derivatives[1::2] - derivatives[0::2]
-        distances = np.linalg.norm(offsets, axis=1)
+    def evaluate(self, points: KinematicPoints) -> tuple[np.ndarray, np.ndarray]:
+        positions, derivatives = points.frame_positions(self.frames)
+        offsets = positions[:, 1::2] - positions[:, 0::2]
+        d_offsets = derivatives[:, 1::2] - derivatives[:, 0::2]
+        distances = np.linalg.norm(offsets, axis=2)
         deviations = self.references - distances
-        d_distances = np.einsum("pi,pij->pj", offsets / distances[:, None], d_offsets)
-        return float(-np.sum(deviations**2)), 2.0 * deviations @ d_distances
+        d_distances = ((offsets / distances[:, :, None])[:, :, None, :] @ d_offsets)[:, :, 0]  # (N, pairs, Nr)
+        return -np.sum(deviations**2, axis=1), 2.0 * (deviations[:, None, :] @ d_distances)[:, 0]

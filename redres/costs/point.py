@@ -1,4 +1,4 @@
-"""The closed chain at one configuration, with the derivatives that costs share (cached)."""
+"""Closed configurations of a robot with the derivatives that costs share (computed once)."""
 
 from __future__ import annotations
 
@@ -9,23 +9,26 @@ import numpy as np
 from ..model.robot_model import RobotModel
 
 
-class KinematicPoint:
-    """A closed configuration q of a robot, seen as a function of the redundant joints.
+class KinematicPoints:
+    """N closed configurations of a robot, each seen as a function of the redundant joints.
 
-    Costs read what they need from it; each quantity is computed once per point.
+    Costs read what they need from it, for all N at once; each quantity is computed once.
 
     Args:
         robot: The robot.
-        q: A closed configuration, shape (nq,).
+        q: Closed configurations, shape (N, nq); one configuration (nq,) counts as N = 1.
     """
 
     def __init__(self, robot: RobotModel, q: np.ndarray):
         self.robot = robot
-        self.q = np.asarray(q, dtype=float)
+        self.q = np.atleast_2d(np.asarray(q, dtype=float))
+
+    def __len__(self) -> int:
+        return len(self.q)
 
     @cached_property
     def redundant(self) -> np.ndarray:
-        """Redundant joint values [m or rad], shape (redundancy,)."""
+        """Redundant joint values [m or rad], shape (N, redundancy)."""
         return self.robot.redundant(self.q)
 
     @cached_property
@@ -34,31 +37,24 @@ class KinematicPoint:
 
     @property
     def jacobian(self) -> np.ndarray:
-        """Closed-chain Jacobian J, shape (m, actuators)."""
+        """Closed-chain Jacobians J, shape (N, m, actuators)."""
         return self._derivatives[0]
 
     @property
     def jacobian_derivatives(self) -> np.ndarray:
-        """dJ/dzeta_j at fixed pose, shape (redundancy, m, actuators)."""
+        """dJ/dzeta_j at fixed pose, shape (N, redundancy, m, actuators)."""
         return self._derivatives[1]
 
-    @property
-    def tangents(self) -> np.ndarray:
-        """dq/dzeta at fixed pose, shape (nv, redundancy)."""
-        if "_derivatives" in self.__dict__:
-            return self._derivatives[2]
-        return self._tangents
-
     @cached_property
-    def _tangents(self) -> np.ndarray:
+    def tangents(self) -> np.ndarray:
+        """dq/dzeta at fixed pose, shape (N, nv, redundancy)."""
         return self.robot.velocity_maps(self.q)[1]
 
     def frame_positions(self, frames: list[str]) -> tuple[np.ndarray, np.ndarray]:
         """World positions [m] of ``frames`` and their derivatives dp/dzeta.
 
         Returns:
-            Positions (F, 3) and derivatives (F, 3, redundancy).
+            Positions (N, F, 3) and derivatives (N, F, 3, redundancy).
         """
-        tangents = self.tangents
         positions, jacobians = self.robot.frame_positions(self.q, frames)
-        return positions, jacobians @ tangents
+        return positions, jacobians @ self.tangents[:, None]

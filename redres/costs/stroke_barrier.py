@@ -14,7 +14,7 @@ import numpy as np
 
 from ..model.robot_model import RobotModel
 from .cost import COSTS, Cost
-from .point import KinematicPoint
+from .point import KinematicPoints
 
 
 @COSTS.register("stroke_barrier")
@@ -28,10 +28,11 @@ class StrokeBarrier(Cost):
         self.lower = robot.lower[robot.redundant_q]
         self.upper = robot.upper[robot.redundant_q]
 
-    def evaluate(self, point: KinematicPoint) -> tuple[float, np.ndarray]:
-        zeta = point.redundant
-        if np.any(zeta <= self.lower) or np.any(zeta >= self.upper):
-            return -np.inf, np.zeros_like(zeta)
+    def evaluate(self, points: KinematicPoints) -> tuple[np.ndarray, np.ndarray]:
+        zeta = points.redundant
+        inside = np.all((zeta > self.lower) & (zeta < self.upper), axis=1)
         to_upper, to_lower = zeta - self.upper, self.lower - zeta
-        value = np.sum(1.0 / to_upper + 1.0 / to_lower)
-        return float(value), -1.0 / to_upper**2 + 1.0 / to_lower**2
+        with np.errstate(divide="ignore"):
+            value = np.sum(1.0 / to_upper + 1.0 / to_lower, axis=1)
+            gradient = -1.0 / to_upper**2 + 1.0 / to_lower**2
+        return np.where(inside, value, -np.inf), np.where(inside[:, None], gradient, 0.0)

@@ -1,10 +1,13 @@
-"""Loop-closure constraints of a cut tree: residuals and Jacobians from Pinocchio.
+"""Loop-closure constraints of a cut tree: residuals and Jacobians from frame placements.
 
 Every row is expressed in the world frame, at the cut's frames (Pinocchio's
 ``LOCAL_WORLD_ALIGNED``): three translation rows p_child - p_parent [m], then the
 rotation rows [rad] that the cut type keeps (none for a spherical cut, the two axes
 perpendicular to the hinge for a revolute cut, all three for a fixed cut). Which of
 these rows are independent is found by :mod:`redres.model.robot_model` at load time.
+
+The functions work on the frame arrays of :class:`redres.model.tree_kinematics.FrameStates`
+for N configurations at once; a loop knows the slots of its two frames in those arrays.
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ import pinocchio as pin
 from ..exceptions import FrameNotFound
 from .description import LoopClosureSpec
 
-_LWA = pin.LOCAL_WORLD_ALIGNED
 ROTATION_ROWS = {"spherical": 0, "revolute": 2, "fixed": 3}
 
 
@@ -27,11 +29,22 @@ def _perpendicular_basis(axis: np.ndarray) -> np.ndarray:
     return np.column_stack([first, np.cross(axis, first)])
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of 3-vectors (rows of ``a`` with ``b``), faster than np.cross for tiny arrays."""
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis (3-vectors), broadcasting; faster than np.cross on small arrays."""
     return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
                      a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
                      a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _log3(rotation: np.ndarray) -> np.ndarray:
+    """Rotation vectors [rad] of rotation matrices (..., 3, 3); accurate away from pi."""
+    vee = 0.5 * np.stack([rotation[..., 2, 1] - rotation[..., 1, 2], rotation[..., 0, 2] - rotation[..., 2, 0],
+                          rotation[..., 1, 0] - rotation[..., 0, 1]], axis=-1)
+    cosine = np.clip(0.5 * (np.trace(rotation, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
+    angle = np.arccos(cosine)
+    sine = np.sin(angle)
+    scale = np.where(sine > 1e-8, angle / np.where(sine > 1e-8, sine, 1.0), 1.0 + angle**2 / 6.0)
+    return vee * scale[..., None]
 
 
 def add_cut_frame(model: pin.Model, link: str, placement: pin.SE3, name: str, where: str) -> int:
@@ -55,9 +68,10 @@ class LoopConstraint:
     Args:
         spec: The declared cut.
         model: The tree model; two operational frames are added to it.
+        slots: Indices of the (child, parent) frames in the frame arrays it is given.
     """
 
-    def __init__(self, spec: LoopClosureSpec, model: pin.Model):
+    def __init__(self, spec: LoopClosureSpec, model: pin.Model, slots: tuple[int, int]):
         self.name = spec.name
         self.type = spec.type
         self.parent_frame = add_cut_frame(
@@ -66,6 +80,7 @@ class LoopConstraint:
         self.child_frame = add_cut_frame(
             model, spec.child.link, pin.SE3(spec.child.rotation, spec.child.translation),
             f"{spec.name}::child", spec.where)
+        self.child_slot, self.parent_slot = slots
         self.parent_axis = spec.parent.axis
         self.child_axis = spec.child.axis
         self._perpendicular = _perpendicular_basis(spec.parent.axis)
@@ -80,57 +95,62 @@ class LoopConstraint:
         rows = np.arange(self.size) if full else self.kept
         return rows, bool(np.any(rows >= 3))
 
-    def residual(self, data: pin.Data, full: bool = False) -> np.ndarray:
-        """Closure error at the frame placements in ``data``: the kept rows, or all if ``full``.
-
-        Translation rows in [m], rotation rows in [rad] (zero when closed).
-        """
-        rows, rotational = self._rows(full)
-        parent, child = data.oMf[self.parent_frame], data.oMf[self.child_frame]
-        translation = child.translation - parent.translation
-        if not rotational:
-            return translation[rows]
+    def _projection(self, rotations: np.ndarray) -> np.ndarray:
+        """World directions of the rotation rows, shape (N, 3, rotation rows)."""
+        parent = rotations[:, self.parent_slot]
         if self.type == "revolute":
-            axis_p = parent.rotation @ self.parent_axis
-            axis_c = child.rotation @ self.child_axis
-            rotation = (parent.rotation @ self._perpendicular).T @ _cross(axis_p, axis_c)
-        else:
-            rotation = parent.rotation @ pin.log3(parent.rotation.T @ child.rotation)
-        return np.concatenate([translation, rotation])[rows]
+            return parent @ self._perpendicular
+        return np.broadcast_to(np.eye(3), parent.shape)
 
-    def _rotation_projection(self, data: pin.Data) -> np.ndarray:
-        """World-frame directions of the rotation rows, shape (3, rotation rows)."""
-        rotation = data.oMf[self.parent_frame].rotation
-        return rotation @ self._perpendicular if self.type == "revolute" else np.eye(3)
+    def residual(self, positions: np.ndarray, rotations: np.ndarray, full: bool = False) -> np.ndarray:
+        """Closure error of the kept rows (all if ``full``), shape (N, rows); [m] then [rad], zero when closed.
 
-    def jacobian(self, model: pin.Model, data: pin.Data, full: bool = False) -> np.ndarray:
-        """Jacobian of :meth:`residual` (exact when closed), shape (rows, nv).
-
-        Needs ``computeJointJacobians`` and ``updateFramePlacements`` on ``data``.
+        Args:
+            positions, rotations: Frame positions (N, F, 3) and rotations (N, F, 3, 3).
         """
         rows, rotational = self._rows(full)
-        difference = (pin.getFrameJacobian(model, data, self.child_frame, _LWA)
-                      - pin.getFrameJacobian(model, data, self.parent_frame, _LWA))
+        translation = positions[:, self.child_slot] - positions[:, self.parent_slot]
         if not rotational:
-            return difference[rows]
-        return np.vstack([difference[:3], self._rotation_projection(data).T @ difference[3:]])[rows]
+            return translation[:, rows]
+        parent, child = rotations[:, self.parent_slot], rotations[:, self.child_slot]
+        if self.type == "revolute":
+            normal = cross(parent @ self.parent_axis, child @ self.child_axis)
+            rotation = np.einsum("nij,ni->nj", self._projection(rotations), normal)
+        else:
+            rotation = np.einsum("nij,nj->ni", parent, _log3(np.swapaxes(parent, -1, -2) @ child))
+        return np.concatenate([translation, rotation], axis=1)[:, rows]
 
-    def jacobian_variation(self, model: pin.Model, data: pin.Data, velocity: np.ndarray) -> np.ndarray:
-        """Derivative of the kept rows of :meth:`jacobian` along the tangent ``velocity``.
+    def jacobian(self, rotations: np.ndarray, jacobians: np.ndarray, full: bool = False) -> np.ndarray:
+        """Jacobian of :meth:`residual` (exact when closed), shape (N, rows, nv).
 
-        Needs ``computeJointJacobiansTimeVariation(model, data, q, velocity)`` and
-        ``updateFramePlacements`` on ``data``.
+        Args:
+            rotations, jacobians: Frame rotations (N, F, 3, 3) and LWA Jacobians (N, F, 6, nv).
+        """
+        rows, rotational = self._rows(full)
+        difference = jacobians[:, self.child_slot] - jacobians[:, self.parent_slot]
+        if not rotational:
+            return difference[:, rows]
+        rotation = np.swapaxes(self._projection(rotations), -1, -2) @ difference[:, 3:]
+        return np.concatenate([difference[:, :3], rotation], axis=1)[:, rows]
+
+    def jacobian_variation(self, rotations: np.ndarray, jacobians: np.ndarray, variations: np.ndarray,
+                           velocity: np.ndarray) -> np.ndarray:
+        """Derivative of the kept rows of :meth:`jacobian` along tangents, shape (N, D, rows, nv).
+
+        Args:
+            rotations, jacobians: As for :meth:`jacobian`.
+            variations: Frame Jacobians' variations along ``velocity``, shape (N, D, F, 6, nv).
+            velocity: D joint velocities per configuration, shape (N, D, nv).
         """
         rows, rotational = self._rows(False)
-        variation = (pin.getFrameJacobianTimeVariation(model, data, self.child_frame, _LWA)
-                     - pin.getFrameJacobianTimeVariation(model, data, self.parent_frame, _LWA))
+        variation = variations[:, :, self.child_slot] - variations[:, :, self.parent_slot]
         if not rotational:
-            return variation[rows]
-        projection = self._rotation_projection(data)
-        rotation = projection.T @ variation[3:]
-        if self.type == "revolute":
-            difference = (pin.getFrameJacobian(model, data, self.child_frame, _LWA)
-                          - pin.getFrameJacobian(model, data, self.parent_frame, _LWA))
-            omega = pin.getFrameJacobian(model, data, self.parent_frame, _LWA)[3:] @ velocity
-            rotation = rotation + _cross(omega, projection.T) @ difference[3:]
-        return np.vstack([variation[:3], rotation])[rows]
+            return variation[:, :, rows]
+        projection = self._projection(rotations)[:, None]
+        rotation = np.swapaxes(projection, -1, -2) @ variation[:, :, 3:]
+        if self.type == "revolute":  # the projection turns with the parent frame
+            difference = (jacobians[:, self.child_slot] - jacobians[:, self.parent_slot])[:, None, 3:]
+            omega = np.einsum("nij,ndj->ndi", jacobians[:, self.parent_slot, 3:], velocity)
+            turned = cross(omega[:, :, None, :], np.swapaxes(projection, -1, -2))
+            rotation = rotation + turned @ difference
+        return np.concatenate([variation[:, :, :3], rotation], axis=2)[:, :, rows]

@@ -16,6 +16,10 @@ actuators and the task. Everything after that is generic closed-chain kinematics
 The working mode is read off the block-triangular form of the inverse-kinematics
 Jacobian (one diagonal block per leg for a parallel robot): the sign of each block's
 determinant can only change through a type-I singularity of that block.
+
+Every method takes one configuration ``q`` of shape (nq,) or N of them, shape (N, nq),
+and answers with the same leading shape: a whole trajectory is evaluated at once, in
+numpy (:mod:`redres.model.tree_kinematics`), with no Python loop over its steps.
 """
 
 from __future__ import annotations
@@ -26,7 +30,6 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
-import scipy.linalg.lapack
 import scipy.sparse
 from scipy.sparse.csgraph import connected_components, maximum_bipartite_matching
 
@@ -34,6 +37,7 @@ from ..exceptions import (ClosureNotSatisfied, DescriptionError, FrameNotFound, 
                           PoseUnreachable, WorkingModeChanged)
 from .closure import LoopConstraint
 from .description import RobotDescription
+from .tree_kinematics import FrameStates, TreeKinematics
 
 TASK_COORDINATES = {"x": 0, "y": 1, "z": 2, "rz": 5}
 """Supported task coordinates: world position components and the planar angle about z."""
@@ -76,24 +80,30 @@ class ModeBlock:
     joints: tuple[str, ...]
 
 
-def _solve(matrix: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, int]:
-    """LU solve of a small square system (LAPACK dgesv: far less overhead than np.linalg.solve)."""
-    _, _, solution, info = scipy.linalg.lapack.dgesv(matrix, right)
-    return solution, info
-
-
 def _oriented_left_null_space(matrix: np.ndarray) -> np.ndarray:
-    """Orthonormal basis N of the left null space of a full-column-rank ``matrix``.
+    """Orthonormal bases N (N, r, r - p) of the left null spaces of full-column-rank matrices (N, r, p).
 
     Oriented so that det([matrix | N]) > 0: N then varies continuously with ``matrix``
     (an SVD alone may flip its sign from one call to the next), so that det(N^T K_x)
     changes sign only where it passes through zero.
     """
     left = np.linalg.svd(matrix, full_matrices=True)[0]
-    null = left[:, matrix.shape[1]:]
-    if null.shape[1] and np.linalg.det(np.hstack([matrix, null])) < 0:
-        null[:, 0] = -null[:, 0]
+    null = left[:, :, matrix.shape[2]:].copy()
+    if null.shape[2]:
+        flip = np.linalg.det(np.concatenate([matrix, null], axis=2)) < 0
+        null[flip, :, 0] *= -1.0
     return null
+
+
+def _batch(q) -> tuple[np.ndarray, bool]:
+    """Configurations as an (N, nq) array, and whether one configuration (nq,) was given."""
+    q = np.asarray(q, dtype=float)
+    return (q[None], True) if q.ndim == 1 else (q, False)
+
+
+def _solve(matrix: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Solve stacked square systems (N, k, k) x = (N, k, c)."""
+    return np.linalg.solve(matrix, right)
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -106,7 +116,7 @@ class RobotModel:
 
     Attributes:
         name: Robot name; ``variant``: the xacro ``variant`` argument, if any.
-        model, data: Pinocchio model (the cut tree, with cut frames added) and data.
+        model: Pinocchio model (the cut tree, with cut frames added).
         loops: Loop constraints. ``rows``: independent constraint rows kept.
         actuated_names, redundant_names, passive_names, locked_names: joint sets.
         task_frame, task_coordinates: the end-effector task.
@@ -127,16 +137,16 @@ class RobotModel:
             self.model = pin.buildModelFromXML(description.urdf)
         except (RuntimeError, ValueError) as error:
             raise DescriptionError(f"Pinocchio could not build the tree: {error}", file=source) from None
-        self.loops = [LoopConstraint(spec, self.model) for spec in description.loops]
+        self.loops = [LoopConstraint(spec, self.model, (1 + 2 * i, 2 + 2 * i))
+                      for i, spec in enumerate(description.loops)]
         self._fast = False
-        self._evaluated: np.ndarray | None = None
-        self._maps: tuple | None = None  # velocity maps at the configuration evaluated last
-        self._tracked: list[int] = []  # frames evaluated on demand (see track_frames)
-        self._tracked_at: np.ndarray | None = None
-        self.data = self.model.createData()
+        self._cache: tuple[np.ndarray, FrameStates] | None = None  # the configurations evaluated last
+        self._maps: tuple | None = None  # velocity maps at the states evaluated last
         self.joint_names = list(self.model.names)[1:]
         self._resolve_joints(description)
         self._resolve_task(description)
+        self._frames = [self.task_frame_id] + [f for loop in self.loops for f in (loop.child_frame, loop.parent_frame)]
+        self._tree = TreeKinematics(self.model, self._frames)
         self.q_home = self._assemble_home(description)
         samples = self._sample_configurations()
         self._select_rows(samples)
@@ -210,7 +220,7 @@ class RobotModel:
             joint_id = self._joint(name, "<redres><home>")
             q[self.model.joints[joint_id].idx_q] = value
         try:
-            return self._newton(q, np.setdiff1d(np.arange(self.model.nv), self.actuated_v), task=None)[0]
+            return self._close(q, np.setdiff1d(np.arange(self.model.nv), self.actuated_v))[0]
         except ClosureNotSatisfied as error:
             raise DescriptionError(
                 f"the loops cannot be closed near the home configuration (residual {error.residual:.3g} "
@@ -218,8 +228,8 @@ class RobotModel:
                 "check the <constraint> origins and the <redres><home> values", file=self._source) from None
 
     def _worst_loop(self, q: np.ndarray) -> str:
-        self._kinematics(q)
-        norms = [np.linalg.norm(loop.residual(self.data, full=True)) for loop in self.loops]
+        states = self._states(q[None])
+        norms = [np.linalg.norm(loop.residual(states.positions, states.rotations, full=True)) for loop in self.loops]
         worst = int(np.argmax(norms))
         return f"{self.loops[worst].name!r} open by {norms[worst]:.4g}"
 
@@ -231,13 +241,13 @@ class RobotModel:
                 break
             q = pin.integrate(self.model, self.q_home, 0.05 * generator.standard_normal(self.model.nv))
             try:
-                samples.append(self._newton(q, np.arange(self.model.nv), task=None)[0])
+                samples.append(self._close(q, np.arange(self.model.nv))[0])
             except ClosureNotSatisfied:
                 continue
         return samples
 
     def _select_rows(self, samples: list[np.ndarray]) -> None:
-        full = [self._loop_jacobian(q) for q in samples]
+        full = list(self._loop_terms(self._states(np.array(samples)), full=True)[1])
         ranks = [self._rank(k) for k in full]
         self.structural_rank = max(ranks)
         if self.structural_rank == 0:
@@ -278,15 +288,15 @@ class RobotModel:
                 f"the closed chain has {dof} DOF (nv={nv}, loop rank={self.structural_rank}) but {na} "
                 f"actuators ({', '.join(self.actuated_names)}): actuate exactly {dof} joints", file=self._source)
         q = samples[0]
-        self._kinematics(q)
-        loops = self._loop_jacobian(q, evaluated=True)
+        states = self._states(q[None])
+        loops = self._loop_terms(states)[1][0]
         actuated = np.eye(nv)[self.actuated_v]
         if self._rank(np.vstack([loops, actuated])) < nv:
             raise MobilityMismatch(
                 f"the actuators {', '.join(self.actuated_names)} do not determine the configuration "
                 "(some passive motion is free when they are locked)", file=self._source)
         null = scipy.linalg.null_space(loops)
-        end_effector = self._rank(self._task_jacobian() @ null)
+        end_effector = self._rank(self._task_terms(states)[1][0] @ null)
         if end_effector != m:
             raise MobilityMismatch(
                 f"the task {' '.join(self.task_coordinates)} of frame {self.task_frame!r} has {m} "
@@ -303,7 +313,7 @@ class RobotModel:
         self._passive_v = np.setdiff1d(np.arange(nv), self.actuated_v)
         self._resolve_task_joints()
         for q in samples:
-            system = self._ik_system(q, None)[1][:, self._unknown_v]
+            system = self._system(self._states(q[None]))[1][0][:, self._unknown_v]
             if self._rank(system) < len(self._unknown_v):
                 raise MobilityMismatch(
                     f"the redundant joints {', '.join(self.redundant_names)} with the task do not determine "
@@ -311,8 +321,7 @@ class RobotModel:
 
     def _resolve_task_joints(self) -> None:
         """Detect task coordinates that are tree joints (a planar platform on x, y, alpha joints)."""
-        self._kinematics(self.q_home)
-        task = self._task_jacobian()
+        task = self._task_terms(self._states(self.q_home[None]))[1][0]
         columns = np.abs(task).argmax(axis=1)
         selector = np.zeros_like(task)
         selector[np.arange(len(columns)), columns] = np.sign(task[np.arange(len(columns)), columns])
@@ -326,7 +335,7 @@ class RobotModel:
     def _find_mode_blocks(self, samples: list[np.ndarray]) -> None:
         pattern = np.zeros((len(self.rows) + len(self.task_coordinates), len(self._unknown_v)), dtype=bool)
         for q in samples:
-            pattern |= np.abs(self._ik_system(q, None)[1][:, self._unknown_v]) > 1e-9
+            pattern |= np.abs(self._system(self._states(q[None]))[1][0][:, self._unknown_v]) > 1e-9
         matching = maximum_bipartite_matching(scipy.sparse.csr_matrix(pattern), perm_type="column")
         # matching[row] = column; edges column -> columns that the row matched to it touches
         row_of = np.empty(len(matching), dtype=int)
@@ -345,150 +354,155 @@ class RobotModel:
 
     # ----------------------------------------------------------- kinematics core
 
-    def _kinematics(self, q: np.ndarray) -> None:
-        """Forward kinematics, joint Jacobians and the stacked Jacobians of the task and cut frames.
+    def _states(self, q: np.ndarray) -> FrameStates:
+        """Frame placements and Jacobians at configurations (N, nq); the last call's answer is reused."""
+        if self._cache is not None and self._cache[0].shape == q.shape and np.array_equal(self._cache[0], q):
+            return self._cache[1]
+        states = self._tree.evaluate(q)
+        self._cache = (np.array(q, dtype=float), states)
+        return states
 
-        Skipped when ``q`` is the configuration evaluated last (``data`` still holds it).
+    def _loop_terms(self, states: FrameStates, full: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Kept (or all) loop rows and their Jacobian, shapes (N, rows) and (N, rows, nv)."""
+        count = len(states.positions)
+        if not self.loops:
+            return np.zeros((count, 0)), np.zeros((count, 0, self.model.nv))
+        if self._fast and not full:
+            child, parent, component = self._gather
+            return (states.positions[:, child, component] - states.positions[:, parent, component],
+                    states.jacobians[:, child, component] - states.jacobians[:, parent, component])
+        return (np.concatenate([loop.residual(states.positions, states.rotations, full) for loop in self.loops], 1),
+                np.concatenate([loop.jacobian(states.rotations, states.jacobians, full) for loop in self.loops], 1))
+
+    def _task_terms(self, states: FrameStates) -> tuple[np.ndarray, np.ndarray]:
+        """Task coordinates (N, m) and their Jacobian (N, m, nv)."""
+        values = states.positions[:, 0, np.minimum(self._task_rows, 2)]
+        rotation = states.rotations[:, 0]
+        values[:, self._angular] = np.arctan2(rotation[:, 1, 0], rotation[:, 0, 0])[:, None]
+        return values, states.jacobians[:, 0, self._task_rows]
+
+    def _system(self, states: FrameStates, poses: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Residual (N, rows + m) and Jacobian (N, rows + m, nv) of (kept loop rows; task rows).
+
+        Without ``poses`` the task part of the residual is left out.
         """
-        if self._evaluated is not None and np.array_equal(q, self._evaluated):
-            return
-        self._evaluated = np.array(q, dtype=float)
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-        model, data, frames = self.model, self.data, self._frames
-        self._stack = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in frames])
-        placements = data.oMf
-        self._positions = np.array([placements[f].translation for f in frames])
-        self._task_rotation = placements[frames[0]].rotation
-        self._tracked_at = None  # tracked frames are evaluated on demand
+        residual, loops = self._loop_terms(states)
+        values, task = self._task_terms(states)
+        matrix = np.concatenate([loops, task], axis=1)
+        if poses is None:
+            return residual, matrix
+        error = values - poses
+        error[:, self._angular] = _wrap(error[:, self._angular])
+        return np.concatenate([residual, error], axis=1), matrix
 
-    @cached_property
-    def _frames(self) -> list[int]:
-        """The task frame, then the child and parent frame of each loop."""
-        return [self.task_frame_id] + [f for loop in self.loops for f in (loop.child_frame, loop.parent_frame)]
+    def integrate(self, q: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """q (+) velocity for configurations (N, nq) and tangents (N, nv)."""
+        if self.model.nq == self.model.nv:  # all joints 1-DOF: the configuration space is a vector space
+            return q + velocity
+        return np.array([pin.integrate(self.model, a, b) for a, b in zip(q, velocity)])
 
-    def _loop_residual(self, full: bool = False) -> np.ndarray:
-        """Kept (or all) loop rows at the evaluated configuration."""
-        if not self.loops:
-            return np.zeros(0)
-        if self._fast and not full:
-            child, parent, component = self._gather
-            return self._positions[child, component] - self._positions[parent, component]
-        return np.concatenate([loop.residual(self.data, full) for loop in self.loops])
+    def _newton(self, q: np.ndarray, free: np.ndarray, poses: np.ndarray | None,
+                tolerance: float = _NEWTON_TOLERANCE) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Solve the kept loop rows (and the task rows, if ``poses``) for the ``free`` velocities.
 
-    def _loop_jacobian(self, q: np.ndarray | None, evaluated: bool = False, full: bool = False) -> np.ndarray:
-        """Jacobian of the kept (or all) loop rows; evaluates the kinematics at ``q`` first unless told."""
-        if not evaluated:
-            self._kinematics(q)
-        if not self.loops:
-            return np.zeros((0, self.model.nv))
-        if self._fast and not full:
-            child, parent, component = self._gather
-            return self._stack[child, component] - self._stack[parent, component]
-        return np.vstack([loop.jacobian(self.model, self.data, full) for loop in self.loops])
-
-    def _task_pose(self) -> np.ndarray:
-        values = self._positions[0, np.minimum(self._task_rows, 2)]
-        rotation = self._task_rotation
-        values[self._angular] = np.arctan2(rotation[1, 0], rotation[0, 0])
-        return values
-
-    def _task_jacobian(self) -> np.ndarray:
-        return self._stack[0, self._task_rows]
-
-    def _ik_system(self, q: np.ndarray, pose: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """Residual and Jacobian of (independent loop rows; task rows) at ``q``."""
-        self._kinematics(q)
-        loops = self._loop_jacobian(q, evaluated=True)
-        residual = self._loop_residual()
-        if pose is None:
-            return residual, np.vstack([loops, self._task_jacobian()])
-        task_error = self._task_pose() - pose
-        task_error[self._angular] = _wrap(task_error[self._angular])
-        return np.concatenate([residual, task_error]), np.vstack([loops, self._task_jacobian()])
-
-    def _newton(self, q: np.ndarray, free: np.ndarray, task: np.ndarray | None,
-                tolerance: float = _NEWTON_TOLERANCE) -> tuple[np.ndarray, np.ndarray]:
-        """Solve the kept loop rows (and the task, if given) for the ``free`` velocities.
-
-        Square systems use an LU solve, others the least-norm least-squares step. Newton
+        All N configurations are iterated together; each stops on its own. Square
+        systems use an LU solve, others the least-norm least-squares step. Newton
         converges quadratically, so a step smaller than ``_ACCEPT_STEP`` leaves a residual
         of order its square (below 1e-12 m here) and is taken without evaluating again.
 
         Returns:
-            The configuration and the system's Jacobian (free columns) at the last evaluation.
+            Configurations (N, nq), whether each converged (N,), the system's Jacobian
+            (free columns) at each one's last evaluation (N, rows, free) and the final
+            residual max-norms (N,).
+        """
+        q = np.array(q, dtype=float)
+        count = len(q)
+        active = np.ones(count, dtype=bool)
+        converged = np.zeros(count, dtype=bool)
+        norms = np.full(count, np.inf)
+        matrices = None
+        for _ in range(_NEWTON_ITERATIONS):
+            index = np.flatnonzero(active)
+            if not len(index):
+                break
+            residual, matrix = self._system(self._states(q[index]), None if poses is None else poses[index])
+            matrix = matrix[:, : residual.shape[1], free]  # without poses: the loop rows alone
+            if matrices is None:
+                matrices = np.zeros((count,) + matrix.shape[1:])
+            matrices[index] = matrix
+            norms[index] = np.abs(residual).max(axis=1, initial=0.0)
+            done = norms[index] < tolerance
+            converged[index[done]] = True
+            index, residual, matrix = index[~done], residual[~done], matrix[~done]
+            if matrix.shape[1] == matrix.shape[2]:
+                singular = np.abs(np.linalg.det(matrix)) < 1e-300
+                matrix[singular] = np.eye(matrix.shape[1])
+                delta = -_solve(matrix, residual[:, :, None])[:, :, 0]
+                delta[singular] = np.inf
+            else:
+                delta = -np.einsum("nij,nj->ni", np.linalg.pinv(matrix), residual)
+            size = np.abs(delta).max(axis=1, initial=0.0)
+            failed = ~np.isfinite(size) | (size > 10.0)
+            step = np.zeros((len(index), self.model.nv))
+            step[:, free] = np.where(failed[:, None], 0.0, delta)
+            q[index] = self.integrate(q[index], step)
+            accepted = (size < _ACCEPT_STEP) & (matrix.shape[1] == matrix.shape[2]) & ~failed
+            converged[index[accepted]] = True
+            active[:] = False
+            active[index[~accepted & ~failed]] = True
+        return q, converged, matrices, norms
+
+    def _close(self, q: np.ndarray, free: np.ndarray, pose: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_newton` for one configuration (nq,); returns q and the free Jacobian.
 
         Raises:
             ClosureNotSatisfied: No convergence (residual attribute: final max-norm).
         """
-        step = np.zeros(self.model.nv)
-        residual_norm = np.inf
-        for _ in range(_NEWTON_ITERATIONS):
-            self._kinematics(q)
-            residual = self._loop_residual()
-            matrix = self._loop_jacobian(q, evaluated=True)
-            if task is not None:
-                error = self._task_pose() - task
-                error[self._angular] = _wrap(error[self._angular])
-                residual = np.concatenate([residual, error])
-                matrix = np.concatenate([matrix, self._task_jacobian()])
-            matrix = matrix[:, free]
-            residual_norm = np.abs(residual).max(initial=0.0)
-            if residual_norm < tolerance:
-                return q, matrix
-            if matrix.shape[0] == matrix.shape[1]:
-                delta, info = _solve(matrix, -residual)
-                if info != 0:
-                    break
-            else:
-                delta = np.linalg.lstsq(matrix, -residual, rcond=None)[0]
-            size = np.abs(delta).max()
-            if not np.isfinite(size) or size > 10.0:
-                break
-            step[free] = delta
-            q = pin.integrate(self.model, q, step)
-            if size < _ACCEPT_STEP and matrix.shape[0] == matrix.shape[1]:
-                return q, matrix
-        raise ClosureNotSatisfied(f"Newton did not close the loops (residual {residual_norm:.3g})", residual_norm)
+        solved, converged, matrices, norms = self._newton(q[None], free, None if pose is None else pose[None])
+        if not converged[0]:
+            raise ClosureNotSatisfied(f"Newton did not close the loops (residual {norms[0]:.3g})", norms[0])
+        return solved[0], matrices[0]
 
     # ------------------------------------------------------------ public API
 
     def loop_residual(self, q: np.ndarray) -> np.ndarray:
-        """All loop-closure rows at ``q`` (translation [m], rotation [rad]), shape (sum of sizes,)."""
-        if not self.loops:
-            return np.zeros(0)
-        q = np.asarray(q, dtype=float)
-        if self._evaluated is None or not np.array_equal(q, self._evaluated):
-            pin.framesForwardKinematics(self.model, self.data, q)  # placements only
-            self._evaluated = None
-        return np.concatenate([loop.residual(self.data, full=True) for loop in self.loops])
+        """All loop-closure rows at ``q`` (translation [m], rotation [rad]), shape (..., sum of sizes)."""
+        batch, single = _batch(q)
+        residual = self._loop_terms(self._states(batch), full=True)[0]
+        return residual[0] if single else residual
 
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Independent loop-constraint rows' Jacobian at ``q``, shape (structural rank, nv)."""
-        return self._loop_jacobian(np.asarray(q, dtype=float))
+        """Independent loop-constraint rows' Jacobian at ``q``, shape (..., structural rank, nv)."""
+        batch, single = _batch(q)
+        jacobian = self._loop_terms(self._states(batch))[1]
+        return jacobian[0] if single else jacobian
 
     def pose(self, q: np.ndarray) -> np.ndarray:
-        """Task coordinates of the end-effector at ``q`` (SI: m, rad), shape (m,)."""
-        self._kinematics(np.asarray(q, dtype=float))
-        return self._task_pose()
+        """Task coordinates of the end-effector at ``q`` (SI: m, rad), shape (..., m)."""
+        batch, single = _batch(q)
+        values = self._task_terms(self._states(batch))[0]
+        return values[0] if single else values
 
     def actuated(self, q: np.ndarray) -> np.ndarray:
-        """Actuated joint values at ``q`` in ``actuated_names`` order [m or rad]."""
-        return np.asarray(q, dtype=float)[self.actuated_q]
+        """Actuated joint values at ``q`` in ``actuated_names`` order [m or rad], shape (..., actuators)."""
+        return np.asarray(q, dtype=float)[..., self.actuated_q]
 
     def redundant(self, q: np.ndarray) -> np.ndarray:
-        """Redundant joint values at ``q`` in ``redundant_names`` order [m or rad]."""
-        return np.asarray(q, dtype=float)[self.redundant_q]
+        """Redundant joint values at ``q`` in ``redundant_names`` order [m or rad], shape (..., redundancy)."""
+        return np.asarray(q, dtype=float)[..., self.redundant_q]
 
     def working_mode(self, q: np.ndarray) -> tuple[int, ...]:
-        """Sign of each mode block's determinant at ``q`` (see :class:`ModeBlock`)."""
-        return self._mode_of(self._ik_system(np.asarray(q, dtype=float), None)[1][:, self._unknown_v])
+        """Sign of each mode block's determinant at one configuration ``q`` (see :class:`ModeBlock`)."""
+        matrix = self._system(self._states(np.asarray(q, dtype=float)[None]))[1][:, :, self._unknown_v]
+        return tuple(int(s) for s in self._modes(matrix)[0])
 
-    def _mode_of(self, matrix: np.ndarray) -> tuple[int, ...]:
-        signs = np.zeros(len(self.mode_blocks), dtype=int)
+    def _modes(self, matrix: np.ndarray) -> np.ndarray:
+        """Signs of the mode blocks' determinants of inverse-kinematics Jacobians (N, rows, unknown), (N, blocks)."""
+        signs = np.zeros((len(matrix), len(self.mode_blocks)), dtype=int)
         for members, rows, columns in self._mode_groups:
-            signs[members] = np.sign(np.linalg.det(matrix[rows[:, :, None], columns[:, None, :]]))
-        return tuple(int(s) for s in signs)
+            blocks = matrix[:, rows[:, :, None], columns[:, None, :]]
+            signs[:, members] = np.sign(np.linalg.det(blocks))
+        return signs
 
     @cached_property
     def _mode_groups(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -499,6 +513,28 @@ class RobotModel:
             groups.append((members, np.array([self.mode_blocks[i].rows for i in members]),
                            np.array([self.mode_blocks[i].columns for i in members])))
         return groups
+
+    def _check_inputs(self, poses: np.ndarray, redundant: np.ndarray) -> None:
+        m, nr = len(self.task_coordinates), len(self.redundant_names)
+        if poses.shape[-1:] != (m,) or not np.all(np.isfinite(poses)):
+            raise ValueError(f"pose must hold {m} finite values ({' '.join(self.task_coordinates)}), got {poses}")
+        if redundant.shape[-1:] != (nr,) or redundant.shape[:-1] != poses.shape[:-1] or \
+                not np.all(np.isfinite(redundant)):
+            raise ValueError(f"redundant must hold {nr} finite values ({' '.join(self.redundant_names)}) per "
+                             f"pose, got {redundant}")
+
+    def solve_inverse_kinematics(self, poses: np.ndarray, redundant: np.ndarray, q_guess: np.ndarray,
+                                 mode: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Inverse kinematics of N poses at once, without raising: (q (N, nq), reached (N,)).
+
+        ``reached[k]`` is False where Newton from ``q_guess[k]`` did not close the loops or
+        ended in another working mode than ``mode``.
+        """
+        q = np.array(q_guess, dtype=float)
+        q[:, self.redundant_q] = redundant
+        q, converged, matrices, _ = self._newton(q, self._unknown_v, poses)
+        reached = converged & np.all(self._modes(matrices) == np.asarray(mode), axis=1)
+        return q, reached
 
     def inverse_kinematics(self, pose, redundant=(), q_guess: np.ndarray | None = None,
                            mode: tuple[int, ...] | None = None) -> np.ndarray:
@@ -522,41 +558,39 @@ class RobotModel:
         """
         pose = np.asarray(pose, dtype=float).reshape(-1)
         redundant = np.asarray(redundant, dtype=float).reshape(-1)
-        if pose.shape != (len(self.task_coordinates),) or not np.all(np.isfinite(pose)):
-            raise ValueError(f"pose must hold {len(self.task_coordinates)} finite values "
-                             f"({' '.join(self.task_coordinates)}), got {pose}")
-        if redundant.shape != (len(self.redundant_names),) or not np.all(np.isfinite(redundant)):
-            raise ValueError(f"redundant must hold {len(self.redundant_names)} finite values "
-                             f"({' '.join(self.redundant_names)}), got {redundant}")
+        self._check_inputs(pose, redundant)
         q = (self.q_home if q_guess is None else np.asarray(q_guess, dtype=float)).copy()
         if mode is None:
             mode = self.home_mode if q_guess is None else self.working_mode(q)
         q[self.redundant_q] = redundant
-        try:
-            q, matrix = self._newton(q, self._unknown_v, task=pose)
-        except ClosureNotSatisfied:
+        solved, converged, matrices, _ = self._newton(q[None], self._unknown_v, pose[None])
+        if not converged[0]:
             raise PoseUnreachable(f"pose {np.array2string(pose, precision=5)} is out of reach: "
-                                  f"{self._open_loop(q, pose)}", pose=pose) from None
-        reached = self._mode_of(matrix)
+                                  f"{self._open_loop(solved[0], pose)}", pose=pose)
+        reached = tuple(int(s) for s in self._modes(matrices)[0])
         if reached != tuple(mode):
             changed = [", ".join(b.joints) for b, s, t in zip(self.mode_blocks, reached, mode) if s != t]
             raise WorkingModeChanged(
                 f"pose {np.array2string(pose, precision=5)}: the inverse kinematics left the working mode "
                 f"in the chain of joints ({'; '.join(changed)}); start nearer (q_guess) or pass mode=")
-        return q
+        return solved[0]
 
     def inverse_kinematics_path(self, poses: np.ndarray, redundant: np.ndarray, q_start: np.ndarray | None = None,
-                                mode: tuple[int, ...] | None = None, times: np.ndarray | None = None) -> np.ndarray:
+                                mode: tuple[int, ...] | None = None, times: np.ndarray | None = None,
+                                q_guess: np.ndarray | None = None) -> np.ndarray:
         """Inverse kinematics along a path, keeping one working mode.
 
-        Step 0 starts from ``q_start`` (default: home), each later step from a linear
-        extrapolation of the two previous solutions.
+        All steps are solved at once, each from ``q_guess`` (a nearby configuration per
+        step, e.g. a plan's reference) or else from ``q_start`` (default: home). The steps
+        that this does not bring to the working mode are then solved in order, each from
+        the step before it.
 
         Args:
             poses: Task poses, shape (n+1, m). redundant: Redundant values, shape (n+1, Nr).
-            q_start: Warm start of the first step, shape (nq,).
+            q_start: Warm start of every step when ``q_guess`` is not given, shape (nq,).
             mode: Working mode to keep (default: the home mode).
             times: Times [s] for error messages, shape (n+1,).
+            q_guess: Warm starts of every step, shape (n+1, nq).
 
         Returns:
             Configurations, shape (n+1, nq).
@@ -566,44 +600,46 @@ class RobotModel:
         """
         poses = np.asarray(poses, dtype=float)
         redundant = np.asarray(redundant, dtype=float).reshape(len(poses), -1)
+        self._check_inputs(poses, redundant)
         mode = self.home_mode if mode is None else tuple(mode)
-        path = np.empty((len(poses), self.model.nq))
-        for k in range(len(poses)):
-            if k >= 2:
-                guess = pin.integrate(self.model, path[k - 1], pin.difference(self.model, path[k - 2], path[k - 1]))
-            elif k == 1:
-                guess = path[0]
-            else:
-                guess = self.q_home if q_start is None else q_start
-            try:
-                path[k] = self.inverse_kinematics(poses[k], redundant[k], q_guess=guess, mode=mode)
-            except (PoseUnreachable, WorkingModeChanged) as error:
-                where = f"t = {times[k]:.4f} s" if times is not None else f"step {k}"
-                raise type(error)(f"{where}: {error}") from None
+        start = self.q_home if q_start is None else np.asarray(q_start, dtype=float)
+        guess = np.broadcast_to(start, (len(poses), len(start))) if q_guess is None else q_guess
+        path, reached = self.solve_inverse_kinematics(poses, redundant, guess, mode)
+        for k in np.flatnonzero(~reached):
+            path[k] = self._path_step(poses, redundant, path[k - 1] if k else start, mode, times, k)
         return path
+
+    def _path_step(self, poses: np.ndarray, redundant: np.ndarray, guess: np.ndarray, mode: tuple[int, ...],
+                   times: np.ndarray | None, k: int) -> np.ndarray:
+        try:
+            return self.inverse_kinematics(poses[k], redundant[k], q_guess=guess, mode=mode)
+        except (PoseUnreachable, WorkingModeChanged) as error:
+            where = f"t = {times[k]:.4f} s" if times is not None else f"step {k}"
+            raise type(error)(f"{where}: {error}") from None
 
     def _open_loop(self, q: np.ndarray, pose: np.ndarray) -> str:
         """Minimise the closure error by damped least squares; say which loop stays open."""
         weights = np.ones(len(self.rows) + len(self.task_coordinates))
         weights[len(self.rows):] = 1e4  # hold the pose: the gap shows in the loops
         damping, step = 1e-3, np.zeros(self.model.nv)
-        residual, matrix = self._ik_system(q, pose)
-        residual, matrix = weights * residual, weights[:, None] * matrix[:, self._unknown_v]
+
+        def system(at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            residual, matrix = self._system(self._states(at[None]), pose[None])
+            return weights * residual[0], weights[:, None] * matrix[0][:, self._unknown_v]
+
+        residual, matrix = system(q)
         for _ in range(300):  # Levenberg-Marquardt
             step[self._unknown_v] = np.linalg.solve(matrix.T @ matrix + damping * np.eye(matrix.shape[1]),
                                                     -matrix.T @ residual)
-            trial = pin.integrate(self.model, q, step)
-            trial_residual, trial_matrix = self._ik_system(trial, pose)
-            trial_residual = weights * trial_residual
+            trial = self.integrate(q[None], step[None])[0]
+            trial_residual, trial_matrix = system(trial)
             if trial_residual @ trial_residual < residual @ residual:
-                q, residual = trial, trial_residual
-                matrix = weights[:, None] * trial_matrix[:, self._unknown_v]
+                q, residual, matrix = trial, trial_residual, trial_matrix
                 damping = max(damping / 3.0, 1e-12)
             else:
                 damping *= 5.0
             if np.abs(step).max() < 1e-12:
                 break
-        self._kinematics(q)
         return f"loop {self._worst_loop(q).replace('open by', 'stays open by at least')} m"
 
     def forward_kinematics(self, actuated, q_guess: np.ndarray | None = None) -> np.ndarray:
@@ -621,136 +657,172 @@ class RobotModel:
             raise ValueError(f"actuated must hold {len(self.actuated_names)} finite values, got {actuated}")
         q = (self.q_home if q_guess is None else np.asarray(q_guess, dtype=float)).copy()
         q[self.actuated_q] = actuated
-        return self._newton(q, self._passive_v, task=None)[0]
+        return self._close(q, self._passive_v)[0]
 
     def velocity_maps(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        r"""Tangent maps of the inverse kinematics at a closed ``q`` (cached for the last q).
+        r"""Tangent maps of the inverse kinematics at closed configurations ``q``.
 
         Returns:
-            ``(dq_dpose, dq_dredundant)``: velocities :math:`\dot q` (nv) per unit task
-            velocity (nv, m) and per unit redundant velocity (nv, redundancy).
+            ``(dq_dpose, dq_dredundant)``: velocities :math:`\dot q` per unit task
+            velocity, shape (..., nv, m), and per unit redundant velocity, (..., nv, redundancy).
+
+        Raises:
+            numpy.linalg.LinAlgError: At a type-I singularity.
         """
-        q = np.asarray(q, dtype=float)
-        self._kinematics(q)
-        if self._maps is not None and self._maps[0] is self._evaluated:
-            return self._maps[1], self._maps[2]
-        matrix = self._ik_system(q, None)[1]
-        unknown = matrix[:, self._unknown_v]
-        right = np.zeros((matrix.shape[0], len(self.task_coordinates)))
-        right[len(self.rows):] = np.eye(len(self.task_coordinates))
-        right = np.hstack([right, -matrix[:, self.redundant_v]])
-        solution, info = _solve(unknown, right)
-        if info != 0:
-            raise np.linalg.LinAlgError("the inverse kinematics is singular here (type-I singularity)")
-        maps = np.zeros((self.model.nv, right.shape[1]))
-        maps[self._unknown_v] = solution
-        maps[self.redundant_v, len(self.task_coordinates):] = np.eye(len(self.redundant_names))
-        self._maps = (self._evaluated, maps[:, : len(self.task_coordinates)], maps[:, len(self.task_coordinates):])
+        batch, single = _batch(q)
+        maps = self._tangent_maps(self._states(batch))[1]
+        m = len(self.task_coordinates)
+        return (maps[0, :, :m], maps[0, :, m:]) if single else (maps[:, :, :m], maps[:, :, m:])
+
+    def _tangent_maps(self, states: FrameStates) -> tuple[np.ndarray, np.ndarray]:
+        r"""The inverse of the inverse kinematics' Jacobian S (unknown columns) and :math:`\Phi = dq/d(X, \zeta)`.
+
+        With C = [K; T] (loop and task rows), :math:`C \Phi = [0, 0; I, 0]` and the
+        redundant rows of :math:`\Phi` are :math:`[0, I]`. Cached for the last ``states``.
+
+        Returns:
+            S^-1, shape (N, unknown, unknown), and Phi, shape (N, nv, m + redundancy).
+        """
+        if self._maps is None or self._maps[0] is not states:
+            matrix = self._system(states)[1]
+            m, nr = len(self.task_coordinates), len(self.redundant_names)
+            right = np.zeros((len(matrix), matrix.shape[1], m + nr))
+            right[:, len(self.rows):, :m] = np.eye(m)
+            right[:, :, m:] = -matrix[:, :, self.redundant_v]
+            inverse = np.linalg.inv(matrix[:, :, self._unknown_v])
+            maps = np.zeros((len(matrix), self.model.nv, m + nr))
+            maps[:, self._unknown_v] = inverse @ right
+            maps[:, self.redundant_v, m:] = np.eye(nr)
+            self._maps = (states, inverse, maps)
         return self._maps[1], self._maps[2]
 
     def _split_columns(self, loops: np.ndarray, task: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """End-effector, actuated and passive blocks (K_x, K_a, K_p) of the constraint system."""
+        """End-effector, actuated and passive blocks (K_x, K_a, K_p) of the constraint systems (N, ...)."""
         if self._task_columns is not None:
-            return (loops[:, self._task_columns] * self._task_signs, loops[:, self.actuated_v],
-                    loops[:, self._elimination_v])
+            return (loops[:, :, self._task_columns] * self._task_signs, loops[:, :, self.actuated_v],
+                    loops[:, :, self._elimination_v])
         m = len(self.task_coordinates)
-        stacked = np.vstack([loops, task])
-        end_effector = np.vstack([np.zeros((loops.shape[0], m)), -np.eye(m)])
-        return end_effector, stacked[:, self.actuated_v], stacked[:, self._passive_v]
+        stacked = np.concatenate([loops, task], axis=1)
+        end_effector = np.zeros((len(loops), stacked.shape[1], m))
+        end_effector[:, loops.shape[1]:] = -np.eye(m)
+        return end_effector, stacked[:, :, self.actuated_v], stacked[:, :, self._passive_v]
 
     def singularity_matrices(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The matrices A (m, m) and B (m, actuators) with A dX/dt = B dTheta/dt at ``q``.
+        """The matrices A (..., m, m) and B (..., m, actuators) with A dX/dt = B dTheta/dt at ``q``.
 
         Type-II (parallel) singularity: A loses rank; type-I (serial): B loses rank.
         """
-        self._kinematics(np.asarray(q, dtype=float))
-        return self._singularity_matrices()
-
-    def _singularity_matrices(self) -> tuple[np.ndarray, np.ndarray]:
-        loops = self._loop_jacobian(None, evaluated=True)
-        end_effector, actuated, passive = self._split_columns(loops, self._task_jacobian())
-        null = _oriented_left_null_space(passive)
-        return null.T @ end_effector, -null.T @ actuated
+        batch, single = _batch(q)
+        states = self._states(batch)
+        end_effector, actuated, passive = self._split_columns(self._loop_terms(states)[1], self._task_terms(states)[1])
+        null = np.swapaxes(_oriented_left_null_space(passive), 1, 2)
+        a_matrix, b_matrix = null @ end_effector, -(null @ actuated)
+        return (a_matrix[0], b_matrix[0]) if single else (a_matrix, b_matrix)
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Closed-chain Jacobian J = A^-1 B, dX/dt = J dTheta/dt, shape (m, actuators)."""
-        a, b = self.singularity_matrices(q)
-        return np.linalg.solve(a, b)
+        """Closed-chain Jacobian J = A^-1 B, dX/dt = J dTheta/dt, shape (..., m, actuators)."""
+        a_matrix, b_matrix = self.singularity_matrices(q)
+        return np.linalg.solve(a_matrix, b_matrix)
 
-    def singularity_indicators(self, q: np.ndarray) -> dict[str, float]:
+    def singularity_indicators(self, q: np.ndarray) -> dict[str, np.ndarray | float]:
         """Inverse condition numbers (0 at a singularity) and det A at ``q``.
 
         Returns:
             ``{"type2": 1/cond(A), "type1": 1/cond(B), "det_a": det(A), "sigma_j": ...}``
-            where ``sigma_j`` is the smallest singular value of J.
+            where ``sigma_j`` is the smallest singular value of J; floats for one
+            configuration, arrays (N,) for N.
         """
-        a, b = self.singularity_matrices(q)
-        sa = np.linalg.svd(a, compute_uv=False)
-        sb = np.linalg.svd(b, compute_uv=False)
-        sj = np.linalg.svd(np.linalg.solve(a, b), compute_uv=False) if sa[-1] > 0 else np.zeros(1)
-        return {"type2": float(sa[-1] / sa[0]), "type1": float(sb[-1] / sb[0]),
-                "det_a": float(np.linalg.det(a)), "sigma_j": float(sj[-1])}
+        batch, single = _batch(q)
+        a_matrix, b_matrix = self.singularity_matrices(batch)
+        sa = np.linalg.svd(a_matrix, compute_uv=False)
+        sb = np.linalg.svd(b_matrix, compute_uv=False)
+        regular = sa[:, -1] > 0
+        sigma_j = np.zeros(len(batch))
+        if regular.any():
+            sigma_j[regular] = np.linalg.svd(np.linalg.solve(a_matrix[regular], b_matrix[regular]),
+                                             compute_uv=False)[:, -1]
+        values = {"type2": sa[:, -1] / sa[:, 0], "type1": sb[:, -1] / sb[:, 0],
+                  "det_a": np.linalg.det(a_matrix), "sigma_j": sigma_j}
+        return {key: float(value[0]) for key, value in values.items()} if single else values
 
     def redundancy_derivatives(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         r"""J and its derivatives with respect to the redundant joints at fixed pose.
 
-        J is computed through the forward kinematics: with :math:`M = [K; S_a]` (loop rows
-        and actuated-joint selector), :math:`F = M^{-1}[0; I]` is dq/dTheta and
-        :math:`J = T F` (T: task rows), the same J as :math:`A^{-1}B`. Along
-        :math:`v_j = \partial q/\partial\zeta_j` (pose fixed), with :math:`dK, dT` the
-        Jacobians' derivatives (Pinocchio's time variations),
-        :math:`dJ = dT\,F - T M^{-1} [dK\,F; 0]`.
+        From the inverse kinematics' maps :math:`\Phi = dq/d(X, \zeta)`: with
+        :math:`P = \partial\theta/\partial X` and :math:`Q = \partial\theta/\partial\zeta`
+        (theta: the other actuators), :math:`J = [P^{-1}, -P^{-1} Q]` in actuator order, the
+        same J as :math:`A^{-1}B`. Along :math:`v_j = \partial q/\partial\zeta_j`, with
+        :math:`dC` the derivative of C = [K; T] (the Jacobians' time variations along
+        :math:`v_j`), :math:`d\Phi = -S^{-1} dC\,\Phi` on the unknown rows, so
+        :math:`dJ_\theta = -J_\theta\, dP\, J_\theta` and
+        :math:`dJ_\zeta = -(dJ_\theta Q + J_\theta\, dQ)`.
 
         Args:
-            q: A closed configuration, shape (nq,).
+            q: Closed configurations, shape (..., nq).
 
         Returns:
-            ``(J, dJ, V)``: J (m, actuators); dJ (redundancy, m, actuators) with
-            ``dJ[j] = dJ/dzeta_j``; V = dq/dzeta (nv, redundancy).
+            ``(J, dJ, V)``: J (..., m, actuators); dJ (..., redundancy, m, actuators) with
+            ``dJ[..., j, :, :] = dJ/dzeta_j``; V = dq/dzeta (..., nv, redundancy).
 
         Raises:
             numpy.linalg.LinAlgError: At a singularity (the forward or inverse kinematics
                 is singular there).
         """
-        q = np.asarray(q, dtype=float)
-        _, tangents = self.velocity_maps(q)  # leaves the kinematics evaluated at q
-        loops, task = self._loop_jacobian(None, evaluated=True), self._task_jacobian()
-        na, rank = len(self.actuated_names), len(self.rows)
-        system = np.vstack([loops, self._actuated_selector])
-        right = np.vstack([np.zeros((rank, na)), np.eye(na)])
-        forward, info = _solve(system, right)
-        if info != 0:
-            raise np.linalg.LinAlgError("the forward kinematics is singular here (type-II singularity)")
-        jacobian = task @ forward
-        # W = T M^-1, from M^T W^T = T^T
-        weights, _ = _solve(system.T.copy(), task.T.copy())
-        weights = weights.T[:, :rank]
-        derivatives = np.empty((tangents.shape[1], len(self.task_coordinates), na))
-        for j in range(tangents.shape[1]):
-            d_loops, d_task = self._jacobian_variation(q, tangents[:, j])
-            derivatives[j] = d_task @ forward - weights @ (d_loops @ forward)
+        batch, single = _batch(q)
+        states = self._states(batch)
+        inverse, maps = self._tangent_maps(states)
+        m, na = len(self.task_coordinates), len(self.actuated_names)
+        others, redundant = self._actuator_columns
+        tangents = maps[:, :, m:]
+        d_loops, d_task = self._jacobian_variation(states, np.swapaxes(tangents, 1, 2))
+        d_maps = -(inverse[:, None] @ (np.concatenate([d_loops, d_task], axis=2) @ maps[:, None]))
+        rows = self._other_rows  # rows of the other actuators among the unknowns
+        inverse_p = np.linalg.inv(maps[:, self.actuated_v[others], :m])  # J_theta
+        j_zeta = -inverse_p @ maps[:, self.actuated_v[others], m:]
+        jacobian = np.empty((len(batch), m, na))
+        jacobian[:, :, others], jacobian[:, :, redundant] = inverse_p, j_zeta
+        d_theta = -inverse_p[:, None] @ d_maps[:, :, rows, :m] @ inverse_p[:, None]
+        derivatives = np.empty((len(batch), len(redundant), m, na))
+        derivatives[:, :, :, others] = d_theta
+        derivatives[:, :, :, redundant] = -(d_theta @ maps[:, None, self.actuated_v[others], m:]
+                                           + inverse_p[:, None] @ d_maps[:, :, rows, m:])
+        if single:
+            return jacobian[0], derivatives[0], tangents[0]
         return jacobian, derivatives, tangents
 
     @cached_property
-    def _actuated_selector(self) -> np.ndarray:
-        """Rows selecting the actuated velocities, shape (actuators, nv)."""
-        return np.eye(self.model.nv)[self.actuated_v]
+    def _actuator_columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """Indices, in actuator order, of the non-redundant and of the redundant actuators."""
+        redundant = [self.actuated_names.index(n) for n in self.redundant_names]
+        return np.setdiff1d(np.arange(len(self.actuated_names)), redundant), np.array(redundant, dtype=int)
 
-    def _jacobian_variation(self, q: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Derivatives of the kept loop rows' and task rows' Jacobians along ``velocity``."""
-        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, velocity)
-        pin.updateFramePlacements(self.model, self.data)
-        model, data = self.model, self.data
-        task = pin.getFrameJacobianTimeVariation(model, data, self.task_frame_id, pin.LOCAL_WORLD_ALIGNED)
-        if not self.loops:
-            return np.zeros((0, model.nv)), task[self._task_rows]
-        if self._fast:
-            stack = np.array([pin.getFrameJacobianTimeVariation(model, data, f, pin.LOCAL_WORLD_ALIGNED)
-                              for f in self._frames])
+    @cached_property
+    def _other_rows(self) -> np.ndarray:
+        """Positions of the non-redundant actuators' velocities among the unknown velocities."""
+        return np.searchsorted(self._unknown_v, self.actuated_v[self._actuator_columns[0]])
+
+    def _jacobian_variation(self, states: FrameStates, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Derivatives of the kept loop rows' and task rows' Jacobians along velocities (N, D, nv).
+
+        Returns:
+            Shapes (N, D, rows, nv) and (N, D, m, nv).
+        """
+        if self._fast:  # only the kept loop rows and the task rows
             child, parent, component = self._gather
-            return stack[child, component] - stack[parent, component], task[self._task_rows]
-        return (np.vstack([loop.jacobian_variation(model, data, velocity) for loop in self.loops]),
-                task[self._task_rows])
+            slots = np.concatenate([child, parent, np.zeros(len(self._task_rows), dtype=int)])
+            variations = self._tree.jacobian_variation(states, velocity, (slots, np.concatenate(
+                [component, component, self._task_rows])))
+            count = len(child)
+            return variations[:, :, :count] - variations[:, :, count:2 * count], variations[:, :, 2 * count:]
+        frames = 1 + 2 * len(self.loops)
+        variations = self._tree.jacobian_variation(states, velocity, (np.repeat(np.arange(frames), 6),
+                                                                      np.tile(np.arange(6), frames)))
+        variations = variations.reshape(variations.shape[:2] + (frames, 6, self.model.nv))
+        task = variations[:, :, 0, self._task_rows]
+        if not self.loops:
+            return np.zeros(task.shape[:2] + (0, self.model.nv)), task
+        return (np.concatenate([loop.jacobian_variation(states.rotations, states.jacobians, variations, velocity)
+                                for loop in self.loops], axis=2), task)
 
     def _frame_ids(self, frames: list[str]) -> list[int]:
         ids = []
@@ -761,36 +833,32 @@ class RobotModel:
         return ids
 
     def track_frames(self, frames: list[str]) -> None:
-        """Evaluate ``frames`` in one batch when :meth:`frame_positions` first asks at a configuration.
+        """Evaluate ``frames`` with the kinematics from now on (for :meth:`frame_positions`).
 
         Raises:
             FrameNotFound: If a frame does not exist.
         """
-        self._tracked.extend(f for f in self._frame_ids(frames) if f not in self._tracked)
-        self._tracked_at = None
+        new = [f for f in self._frame_ids(frames) if f not in self._frames]
+        if new:
+            self._frames = self._frames + new
+            self._tree = TreeKinematics(self.model, self._frames)
+            self._cache = self._maps = None
 
     def frame_positions(self, q: np.ndarray, frames: list[str]) -> tuple[np.ndarray, np.ndarray]:
         """World positions [m] of ``frames`` at ``q`` and their Jacobians.
 
         Returns:
-            Positions (F, 3) and Jacobians (F, 3, nv).
+            Positions (..., F, 3) and Jacobians (..., F, 3, nv).
 
         Raises:
             FrameNotFound: If a frame does not exist.
         """
-        ids = self._frame_ids(frames)
-        self._kinematics(np.asarray(q, dtype=float))
-        if all(f in self._tracked for f in ids):
-            if self._tracked_at is not self._evaluated:
-                self._tracked_jacobians = np.array([
-                    pin.getFrameJacobian(self.model, self.data, f, pin.LOCAL_WORLD_ALIGNED)[:3] for f in self._tracked])
-                self._tracked_positions = np.array([self.data.oMf[f].translation for f in self._tracked])
-                self._tracked_at = self._evaluated
-            rows = [self._tracked.index(f) for f in ids]
-            return self._tracked_positions[rows], self._tracked_jacobians[rows]
-        jacobians = np.array([pin.getFrameJacobian(self.model, self.data, f, pin.LOCAL_WORLD_ALIGNED)[:3]
-                              for f in ids])
-        return np.array([self.data.oMf[f].translation for f in ids]), jacobians
+        self.track_frames(frames)
+        slots = [self._frames.index(f) for f in self._frame_ids(frames)]
+        batch, single = _batch(q)
+        states = self._states(batch)
+        positions, jacobians = states.positions[:, slots], states.jacobians[:, slots, :3]
+        return (positions[0], jacobians[0]) if single else (positions, jacobians)
 
     def __repr__(self) -> str:
         variant = f" variant={self.variant}" if self.variant else ""

@@ -22,7 +22,7 @@ Example (SI units throughout)::
     velocity = 0.2              # [m/s]; default: the joints' URDF velocity limit
 
     [gradient_projection]
-    max_step = 1e-3             # [m] largest change of a redundant joint per Euler sub-step
+    tolerance = 1e-9            # [m] largest implicit-Euler residual left per step
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ class PlanningConfig:
         smoothing: Smoothing weights cr, ca, cfv, cfa (missing keys: Table 2).
         method: "ddp", "banded" or "qp" (see :func:`redres.smoothing.smooth`).
         limits: jerk, acceleration, velocity limits (None: unlimited; velocity None: from URDF).
-        max_step: Gradient-projection sub-step bound [m or rad].
+        tolerance: Gradient-projection residual tolerance [m or rad].
         source: File it came from.
     """
 
@@ -61,7 +61,7 @@ class PlanningConfig:
     smoothing: dict[str, float] = field(default_factory=dict)
     method: str = "ddp"
     limits: dict[str, object] = field(default_factory=dict)
-    max_step: float = 1e-3
+    tolerance: float = 1e-9
     source: str | None = None
 
 
@@ -111,9 +111,9 @@ def load_config(path: str | Path) -> PlanningConfig:
         config.limits[key] = _number(value, f"{source}: [limits] {key}", allow_list=True)
     projection = data.get("gradient_projection", {})
     for key, value in projection.items():
-        if key != "max_step":
+        if key != "tolerance":
             raise ConfigError(f"{source}: [gradient_projection] unknown key {key!r}")
-        config.max_step = float(_number(value, f"{source}: [gradient_projection] max_step"))
-        if config.max_step <= 0:
-            raise ConfigError(f"{source}: [gradient_projection] max_step must be > 0")
+        config.tolerance = float(_number(value, f"{source}: [gradient_projection] tolerance"))
+        if config.tolerance <= 0:
+            raise ConfigError(f"{source}: [gradient_projection] tolerance must be > 0")
     return config

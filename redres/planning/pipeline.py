@@ -63,15 +63,6 @@ def _limits(robot: RobotModel, config: PlanningConfig) -> Limits:
     )
 
 
-def _indicators(robot: RobotModel, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    type2, det_a = np.empty(len(path)), np.empty(len(path))
-    for k, q in enumerate(path):
-        a_matrix, _ = robot.singularity_matrices(q)
-        singular = np.linalg.svd(a_matrix, compute_uv=False)
-        type2[k], det_a[k] = singular[-1] / singular[0], np.linalg.det(a_matrix)
-    return type2, det_a
-
-
 def plan(robot: RobotModel, task: Task | None = None, config: PlanningConfig | None = None,
          progress: Progress | None = None) -> Plan:
     """Plan the inputs of all actuators of ``robot`` along ``task``.
@@ -103,11 +94,11 @@ def plan(robot: RobotModel, task: Task | None = None, config: PlanningConfig | N
     start = time.perf_counter()
     if nr:
         cost = build_cost(robot, config.costs, config.cost_options)
-        reference = gradient_projection(robot, cost, task, max_step=config.max_step,
+        reference = gradient_projection(robot, cost, task, tolerance=config.tolerance,
                                         progress=report("gradient projection"))
-        zeta_ref, q_start = reference.zeta, reference.q[0]
+        zeta_ref, q_reference = reference.zeta, reference.q
     else:
-        zeta_ref, q_start = np.zeros((n + 1, 0)), None
+        zeta_ref, q_reference = np.zeros((n + 1, 0)), None
     timing["gradient_projection"] = time.perf_counter() - start
 
     start = time.perf_counter()
@@ -125,13 +116,19 @@ def plan(robot: RobotModel, task: Task | None = None, config: PlanningConfig | N
     timing["smoothing"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    path = robot.inverse_kinematics_path(task.poses, zeta, q_start=q_start, times=task.time)
-    residual = max(np.abs(robot.loop_residual(q)).max(initial=0.0) for q in path)
+    if q_reference is not None:  # start each step from the reference, moved along dq/dzeta
+        tangents = robot.velocity_maps(q_reference)[1]
+        guess = robot.integrate(q_reference, np.einsum("kvj,kj->kv", tangents, zeta - zeta_ref))
+        path = robot.inverse_kinematics_path(task.poses, zeta, times=task.time, q_guess=guess)
+    else:
+        path = robot.inverse_kinematics_path(task.poses, zeta, times=task.time)
+    residual = float(np.abs(robot.loop_residual(path)).max(initial=0.0))
     if residual > LOOP_TOLERANCE:
         raise RedresError(f"loop residual {residual:.3g} m exceeds {LOOP_TOLERANCE} m along the plan")
     timing["inverse_kinematics"] = time.perf_counter() - start
     start = time.perf_counter()
-    type2, det_a = _indicators(robot, path)
+    indicators = robot.singularity_indicators(path)
+    type2, det_a = indicators["type2"], indicators["det_a"]
     timing["indicators"] = time.perf_counter() - start
 
     meta = {

@@ -4,14 +4,22 @@ The redundant joints zeta parameterise the self-motion of the closed chain at a 
 pose, so the gradient projection of eq. 2 with :math:`\dot q_0 = \nabla H` reads, in
 these coordinates, :math:`\dot\zeta = \nabla_\zeta H(\zeta; X(t))` (eq. 10): the
 redundant joints climb H while the inverse kinematics keeps the end-effector on its
-path. It is integrated by explicit Euler on the task's time grid. The flow can be stiff (with the
-paper's weights in SI, H1 alone has rates of 300-2000 1/s, against the 1000 1/s that a
-2 ms Euler step tolerates without overshooting): a step is split into equal sub-steps
-(the pose interpolated linearly), doubling their number (up to 64) after a step in which
-a gradient component flipped sign while staying large (an overshoot), halving it after
-ten calm steps, and always so that no sub-step moves a redundant joint by more than
-``max_step``. A step that leaves the admissible set of H (H = -inf, e.g. beyond a
-stroke limit) or the reach is redone with twice the sub-steps; at 64 it is an error.
+path.
+
+The flow is stiff (with the paper's weights in SI, H1 alone has rates of 300-2000 1/s,
+against the 1000 1/s at which an explicit 2 ms Euler step starts to overshoot), so it is
+integrated by implicit Euler, which is stable at any step and keeps the exact lag of a
+stiff component behind a moving maximum:
+
+.. math:: R_k = \zeta_k - \zeta_{k-1} - h_k \nabla H(\zeta_k; X_k) = 0, \quad k = 1 \dots n.
+
+All n equations are solved together, by Newton's method on the whole trajectory: the
+Jacobian is block lower-bidiagonal, :math:`I - h_k G_k` on the diagonal (G: the Hessian
+of H in zeta, by finite differences of the exact gradient) and :math:`-I` below, one
+banded LAPACK solve per iteration; every evaluation (inverse kinematics, H, its gradient)
+is one batched call over all steps. A coarse time grid is solved first; its solution and
+Hessians, interpolated, start the next finer grid, whose iterations then reuse those
+Hessians (a chord method) until they stop contracting.
 """
 
 from __future__ import annotations
@@ -20,18 +28,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
-import scipy.optimize
+import scipy.linalg
 
 from ..costs.cost import Cost
-from ..costs.point import KinematicPoint
+from ..costs.point import KinematicPoints
 from ..exceptions import ConfigError, PoseUnreachable, RedresError
 from ..model.robot_model import RobotModel
 from ..tasks import Task
 
-
-_MAX_SPLITS = 64
-_NOISE_STEP = 1e-7  # [m or rad] sub-steps smaller than this are not taken as overshoots
+_STRIDES = (32, 8, 1)  # time grids, in task steps, from coarse to fine
+_HESSIAN_STEP = 1e-6  # [m or rad] finite-difference step of the Hessian
+_ITERATIONS = 40  # Newton iterations per grid before giving up
+_CONTRACTION = 0.3  # a chord iteration that shrinks the residual less than this refreshes the Hessians
 
 
 @dataclass(frozen=True)
@@ -42,56 +50,153 @@ class ReferenceMotion:
         zeta: Redundant joint values along the task [m or rad], shape (n+1, redundancy).
         q: Configurations, shape (n+1, nq).
         cost: H along the task, shape (n+1,).
-        substeps: Total number of Euler sub-steps taken (n when none was split).
+        iterations: Newton iterations on the task's own grid.
+        residual: Largest implicit-Euler residual left, max_k |R_k| [m or rad].
     """
 
     zeta: np.ndarray
     q: np.ndarray
     cost: np.ndarray
-    substeps: int
+    iterations: int
+    residual: float
 
 
-def _solve_pose(robot: RobotModel, pose: np.ndarray, zeta: np.ndarray, q_guess: np.ndarray,
-                mode: tuple[int, ...], time: float | None) -> np.ndarray:
-    try:
-        return robot.inverse_kinematics(pose, zeta, q_guess=q_guess, mode=mode)
-    except PoseUnreachable as error:
-        where = f" at t = {time:.4f} s" if time is not None else ""
-        raise PoseUnreachable(f"{error}{where}", pose=pose, time=time) from None
+class _Flow:
+    """H and its gradient along a set of task poses, evaluated at all of them at once."""
 
+    def __init__(self, robot: RobotModel, cost: Cost, poses: np.ndarray, times: np.ndarray,
+                 mode: tuple[int, ...]):
+        self.robot, self.cost, self.poses, self.times, self.mode = robot, cost, poses, times, mode
 
-def _ascend(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.ndarray, q: np.ndarray,
-            mode: tuple[int, ...], iterations: int) -> tuple[np.ndarray, np.ndarray]:
-    """Steepest ascent with a backtracking (Armijo) line search: robust far from the maximum."""
-    value, gradient = cost.evaluate(KinematicPoint(robot, q))
-    step = 1e-4
-    for _ in range(iterations):
-        while step > 1e-14:
-            trial = zeta + step * gradient
+    def solve(self, zeta: np.ndarray, q_guess: np.ndarray, rows: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Inverse kinematics and H at redundant values ``zeta`` (K, Nr) of the poses ``rows``.
+
+        Returns:
+            q (K, nq), whether each pose was reached with H finite (K,), H (K,), grad H (K, Nr).
+        """
+        rows = np.arange(len(self.poses)) if rows is None else rows
+        q, reached = self.robot.solve_inverse_kinematics(self.poses[rows], zeta, q_guess, self.mode)
+        values = np.full(len(rows), -np.inf)
+        gradients = np.zeros_like(zeta)
+        if reached.any():
             try:
-                q_trial = robot.inverse_kinematics(pose, trial, q_guess=q, mode=mode)
-            except RedresError:
-                step *= 0.5
-                continue
-            trial_value, trial_gradient = cost.evaluate(KinematicPoint(robot, q_trial))
-            if np.isfinite(trial_value) and trial_value >= value + 1e-4 * step * gradient @ gradient:
+                values[reached], gradients[reached] = self.cost.evaluate(KinematicPoints(self.robot, q[reached]))
+            except np.linalg.LinAlgError:  # a step exactly at a singularity: find it, one step at a time
+                for k in np.flatnonzero(reached):
+                    try:
+                        value, gradient = self.cost.evaluate(KinematicPoints(self.robot, q[k]))
+                        values[k], gradients[k] = value[0], gradient[0]
+                    except np.linalg.LinAlgError:
+                        continue
+        return q, reached & np.isfinite(values), values, gradients
+
+    def hessians(self, q: np.ndarray, gradients: np.ndarray) -> np.ndarray:
+        """Hessians of H in zeta (K, Nr, Nr), by forward differences of the exact gradient.
+
+        The configuration at zeta + eps e_j is q + eps dq/dzeta_j (closed to O(eps^2)).
+        """
+        count, nr = gradients.shape
+        tangents = self.robot.velocity_maps(q)[1]  # (K, nv, Nr)
+        shifted = self.robot.integrate(np.repeat(q, nr, axis=0),
+                                        _HESSIAN_STEP * np.swapaxes(tangents, 1, 2).reshape(count * nr, -1))
+        _, shifted_gradients = self.cost.evaluate(KinematicPoints(self.robot, shifted))
+        hessians = (shifted_gradients.reshape(count, nr, nr) - gradients[:, None, :]) / _HESSIAN_STEP
+        return 0.5 * (hessians + np.swapaxes(hessians, 1, 2))
+
+    def fail(self, rows: np.ndarray, reached: np.ndarray, zeta: np.ndarray) -> RedresError:
+        """The error for the first step not reached (unreachable pose or H = -inf)."""
+        first = int(np.flatnonzero(~reached)[0])
+        time = float(self.times[rows[first]])
+        return RedresError(
+            f"gradient projection left the admissible set of the cost or the reach at t = {time:.4f} s "
+            f"(zeta = {np.array2string(zeta[first], precision=4)}); lower the weights")
+
+
+def _newton_matrix_solve(hessians: np.ndarray, steps: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    """Solve the implicit-Euler Newton system (block lower-bidiagonal) for the update, (K, Nr).
+
+    Row k: (I - h_k G_k) d_k - d_{k-1} = -R_k, with d_0 = 0; one banded LAPACK solve.
+    """
+    count, nr = residual.shape
+    size = count * nr
+    upper, lower = nr - 1, nr
+    banded = np.zeros((upper + lower + 1, size))
+    diagonal = np.eye(nr) - steps[:, None, None] * hessians
+    a, b = np.meshgrid(np.arange(nr), np.arange(nr), indexing="ij")  # diagonal block entries (a, b)
+    columns = (np.arange(count)[:, None, None] * nr + b).reshape(-1)
+    banded[(upper + a - b)[None].repeat(count, 0).reshape(-1), columns] = diagonal.reshape(-1)
+    banded[upper + nr, : size - nr] = -1.0  # -I below the diagonal blocks
+    return scipy.linalg.solve_banded((lower, upper), banded, -residual.reshape(-1)).reshape(count, nr)
+
+
+def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta: np.ndarray, q: np.ndarray,
+                    hessians: np.ndarray | None, tolerance: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, int, float]:
+    """Solve the implicit-Euler equations on the poses ``rows`` (rows[0]: the fixed start).
+
+    Args:
+        zeta, q: Starting iterate of steps rows[1:], shapes (K, Nr), (K, nq).
+        hessians: Hessians to start the chord iterations with (K, Nr, Nr), or None.
+
+    Returns:
+        zeta, q, H, grad H, Hessians, whether they are at the returned q, iterations, residual max-norm.
+    """
+    steps = np.diff(flow.times[rows])
+    unknown = rows[1:]
+    q, reached, values, gradients = flow.solve(zeta, q, unknown)
+    if not reached.all():
+        raise flow.fail(unknown, reached, zeta)
+
+    def residual_of(z: np.ndarray, g: np.ndarray) -> np.ndarray:
+        return z - np.vstack([zeta_start, z[:-1]]) - steps[:, None] * g
+
+    residual = residual_of(zeta, gradients)
+    fresh = hessians is None
+    if fresh:
+        hessians = flow.hessians(q, gradients)
+    norm = np.abs(residual).max()
+    iterations = 0
+    while norm > tolerance:
+        if iterations == _ITERATIONS:
+            raise RedresError(f"gradient projection did not converge on the grid of {len(rows)} steps "
+                              f"(implicit-Euler residual {norm:.3g} after {_ITERATIONS} iterations)")
+        update = _newton_matrix_solve(hessians, steps, residual)
+        tangents = flow.robot.velocity_maps(q)[1]
+        fraction = 1.0
+        while True:
+            trial = zeta + fraction * update
+            guess = flow.robot.integrate(q, np.einsum("kvj,kj->kv", tangents, fraction * update))
+            q_trial, reached, values_trial, gradients_trial = flow.solve(trial, guess, unknown)
+            trial_norm = np.abs(residual_of(trial, gradients_trial)).max() if reached.all() else np.inf
+            if trial_norm < norm or fraction < 1e-3:
                 break
-            step *= 0.5
+            if not fresh:  # the reused Hessians may be what fails: refresh them first
+                hessians, fresh = flow.hessians(q, gradients), True
+                update = _newton_matrix_solve(hessians, steps, residual)
+                continue
+            fraction *= 0.5
+        if not reached.all():
+            raise flow.fail(unknown, reached, trial)
+        iterations += 1
+        contraction = trial_norm / norm
+        zeta, q, values, gradients = trial, q_trial, values_trial, gradients_trial
+        residual, norm = residual_of(zeta, gradients), trial_norm
+        if contraction > _CONTRACTION and norm > tolerance:
+            hessians, fresh = flow.hessians(q, gradients), True
         else:
-            break
-        zeta, q, value, gradient = trial, q_trial, trial_value, trial_gradient
-        step *= 2.0
-    return zeta, q
+            fresh = False
+    return zeta, q, values, gradients, hessians, fresh, iterations, norm
 
 
 def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.ndarray, q_guess: np.ndarray,
                      mode: tuple[int, ...], tolerance: float = 1e-10,
-                     iterations: int = 500) -> tuple[np.ndarray, np.ndarray]:
+                     iterations: int = 200) -> tuple[np.ndarray, np.ndarray]:
     """A local maximum of H over the redundant joints at a fixed pose.
 
-    Steepest ascent with backtracking from ``zeta`` (robust far from the maximum), then
-    L-BFGS-B (scipy) on -H with the exact gradient inside the redundant joints' limits,
-    to converge; each evaluation solves the inverse kinematics from the last solution.
+    Damped Newton (Levenberg-Marquardt) on the exact gradient with finite-difference
+    Hessians, each step accepted only if H does not decrease, inside the redundant joints'
+    limits; it stops at ``tolerance`` on the gradient or when the steps reach round-off.
 
     Returns:
         The redundant values and the configuration there.
@@ -99,72 +204,47 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
     Raises:
         RedresError: The start is not admissible (H = -inf).
     """
-    q = _solve_pose(robot, pose, zeta, q_guess, mode, None)
-    if not np.isfinite(cost.evaluate(KinematicPoint(robot, q))[0]):
-        raise RedresError(f"the cost is -inf at the start zeta = {zeta} (outside the admissible set)")
-    zeta, q = _ascend(robot, cost, pose, np.asarray(zeta, dtype=float), q, mode, iterations=50)
-    last = {"q": q}
-
-    def negative(values: np.ndarray) -> tuple[float, np.ndarray]:
-        try:
-            solved = robot.inverse_kinematics(pose, values, q_guess=last["q"], mode=mode)
-        except RedresError:
-            return 1e300, np.zeros_like(values)
-        value, gradient = cost.evaluate(KinematicPoint(robot, solved))
-        if not np.isfinite(value):
-            return 1e300, np.zeros_like(values)
-        last["q"] = solved
-        return -value, -gradient
-
+    flow = _Flow(robot, cost, np.asarray(pose, dtype=float)[None], np.zeros(1), mode)
+    zeta = np.asarray(zeta, dtype=float)[None]
+    q, reached, value, gradient = flow.solve(zeta, np.asarray(q_guess, dtype=float)[None])
+    if not reached[0]:
+        raise RedresError(f"the cost is -inf or the pose out of reach at the start zeta = {zeta[0]}")
     span = robot.upper[robot.redundant_q] - robot.lower[robot.redundant_q]
-    margin = 1e-6 * span
-    bounds = list(zip(robot.lower[robot.redundant_q] + margin, robot.upper[robot.redundant_q] - margin))
-    result = scipy.optimize.minimize(negative, zeta, jac=True, method="L-BFGS-B", bounds=bounds,
-                                     options={"maxiter": iterations, "gtol": tolerance, "ftol": 1e-15})
-    best = result.x if result.fun <= negative(zeta)[0] else zeta
-    return best, robot.inverse_kinematics(pose, best, q_guess=last["q"], mode=mode)
+    lower, upper = robot.lower[robot.redundant_q] + 1e-6 * span, robot.upper[robot.redundant_q] - 1e-6 * span
+    damping = 1.0
+    for _ in range(iterations):
+        if np.abs(gradient).max() <= tolerance:
+            break
+        hessian = flow.hessians(q, gradient)[0]
+        scale = max(np.abs(np.linalg.eigvalsh(hessian)).max(), 1e-12)
+        improved = False
+        while damping < 1e12:
+            shift = max(np.linalg.eigvalsh(hessian).max(), 0.0) + damping * scale
+            step = np.linalg.solve(shift * np.eye(len(hessian)) - hessian, gradient[0])
+            trial = np.clip(zeta + step, lower, upper)
+            q_trial, reached, value_trial, gradient_trial = flow.solve(trial, q)
+            if reached[0] and value_trial[0] >= value[0]:
+                improved = True
+                break
+            damping *= 10.0
+        if not improved or np.abs(trial - zeta).max() <= 1e-13:  # at the round-off floor of H
+            break
+        zeta, q, value, gradient = trial, q_trial, value_trial, gradient_trial
+        damping = max(damping / 100.0, 1e-12)
+    return zeta[0], q[0]
 
 
-_State = tuple[np.ndarray, np.ndarray, float, np.ndarray]  # zeta, q, H, grad H
-
-
-def _step(robot: RobotModel, cost: Cost, task: Task, k: int, state: _State, splits: int,
-          mode: tuple[int, ...]) -> tuple[_State, bool]:
-    """Euler sub-steps from task step k to k+1; also says whether a sub-step overshot.
-
-    Raises:
-        RedresError: A sub-step left the admissible set of H (naming the time) or the reach.
-    """
-    zeta, q, value, gradient = state
-    overshoot = False
-    last_pose = task.poses[k]
-    for s in range(splits):
-        fraction = (s + 1) / splits
-        pose = (1.0 - fraction) * task.poses[k] + fraction * task.poses[k + 1]
-        increment = task.dt / splits * gradient
-        zeta = zeta + increment
-        # first-order predictor along the inverse kinematics' tangents (cached at q)
-        pose_tangents, redundant_tangents = robot.velocity_maps(q)
-        guess = pin.integrate(robot.model, q, pose_tangents @ (pose - last_pose) + redundant_tangents @ increment)
-        q = _solve_pose(robot, pose, zeta, guess, mode, float(task.time[k] + fraction * task.dt))
-        last_pose = pose
-        previous = gradient
-        value, gradient = cost.evaluate(KinematicPoint(robot, q))
-        if not np.isfinite(value):
-            raise RedresError(
-                f"gradient projection left the admissible set of the cost at t = {task.time[k + 1]:.4f} s "
-                f"(zeta = {np.array2string(zeta, precision=4)}) even with {_MAX_SPLITS} sub-steps; "
-                "lower the weights")
-        # explicit Euler overshoots a stiff direction when the gradient flips and stays large
-        overshoot |= bool(np.any((gradient * previous < 0) & (np.abs(gradient) > 0.9 * np.abs(previous))
-                                 & (task.dt / splits * np.abs(previous) > _NOISE_STEP)))
-    return (zeta, q, value, gradient), overshoot
+def _interpolate(times: np.ndarray, known: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Piecewise-linear interpolation of ``values`` (K, ...) given at ``known`` times, at ``times``."""
+    flat = values.reshape(len(values), -1)
+    return np.column_stack([np.interp(times, known, column) for column in flat.T]).reshape(
+        (len(times),) + values.shape[1:])
 
 
 def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: np.ndarray | None = None,
-                        maximize_start: bool = True, max_step: float = 1e-3,
+                        maximize_start: bool = True, tolerance: float = 1e-9,
                         progress: Callable[[int, int], None] | None = None) -> ReferenceMotion:
-    """Integrate zeta' = grad H along the task (explicit Euler on the task's grid).
+    """Integrate zeta' = grad H along the task (implicit Euler on the task's grid).
 
     Args:
         robot: The robot; its task coordinates must match the task's.
@@ -172,55 +252,52 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
         task: The end-effector trajectory.
         zeta_start: Start of the redundant joints (default: their home values).
         maximize_start: First climb to a local maximum of H at the first pose (default).
-        max_step: Largest change of a redundant joint in one Euler sub-step [m or rad].
-        progress: Called with (step, n) as the integration goes.
+        tolerance: Largest implicit-Euler residual left [m or rad].
+        progress: Called with (grid, grids) as the time grids are solved.
 
     Raises:
-        ConfigError: The task's coordinates are not the robot's.
+        ConfigError: The task's coordinates are not the robot's, or a bad tolerance.
         PoseUnreachable: A pose is out of reach (names the time).
-        RedresError: The flow leaves the admissible set of H (names the time).
+        RedresError: The flow leaves the admissible set of H or the reach (names the time).
     """
     if tuple(task.coordinates) != tuple(robot.task_coordinates):
         raise ConfigError(f"task {task.name!r} has coordinates {list(task.coordinates)} but robot "
                           f"{robot.name!r} has {robot.task_coordinates}")
-    if max_step <= 0 or not np.isfinite(max_step):
-        raise ConfigError(f"max_step must be finite and > 0, got {max_step}")
+    if not tolerance > 0 or not np.isfinite(tolerance):
+        raise ConfigError(f"tolerance must be finite and > 0, got {tolerance}")
     mode = robot.home_mode
-    zeta = robot.redundant(robot.q_home) if zeta_start is None else np.asarray(zeta_start, dtype=float)
-    q = _solve_pose(robot, task.poses[0], zeta, robot.q_home, mode, float(task.time[0]))
-    if maximize_start and len(zeta):
-        zeta, q = maximize_at_pose(robot, cost, task.poses[0], zeta, q, mode)
+    flow = _Flow(robot, cost, task.poses, task.time, mode)
+    zeta0 = robot.redundant(robot.q_home) if zeta_start is None else np.asarray(zeta_start, dtype=float)
+    try:
+        q0 = robot.inverse_kinematics(task.poses[0], zeta0, q_guess=robot.q_home, mode=mode)
+    except PoseUnreachable as error:
+        raise PoseUnreachable(f"{error} at t = {task.time[0]:.4f} s", pose=task.poses[0], time=task.time[0]) \
+            from None
+    if maximize_start:
+        zeta0, q0 = maximize_at_pose(robot, cost, task.poses[0], zeta0, q0, mode)
     n = task.stages
-    zetas = np.empty((n + 1, len(zeta)))
-    configurations = np.empty((n + 1, robot.model.nq))
-    values = np.empty(n + 1)
-    value, gradient = cost.evaluate(KinematicPoint(robot, q))
-    zetas[0], configurations[0], values[0] = zeta, q, value
-    substeps = 0
-    splits, calm = 1, 0  # sub-steps per step, and steps since the last overshoot
-    state = (zeta, q, value, gradient)
-    for k in range(n):
-        splits = min(_MAX_SPLITS, max(splits, int(np.ceil(np.abs(task.dt * gradient).max(initial=0.0) / max_step))))
-        while True:
-            try:
-                advanced, overshoot = _step(robot, cost, task, k, state, splits, mode)
-                break
-            except (RedresError, np.linalg.LinAlgError) as error:  # left H's domain or the reach: refine
-                if splits >= _MAX_SPLITS:
-                    if isinstance(error, RedresError):
-                        raise
-                    raise RedresError(f"gradient projection met a singularity at t = {task.time[k + 1]:.4f} s") \
-                        from None
-                splits, calm = min(_MAX_SPLITS, 2 * splits), 0
-        state = advanced
-        substeps += splits
-        calm = 0 if overshoot else calm + 1
-        if overshoot:
-            splits = min(_MAX_SPLITS, 2 * splits)
-        elif calm >= 10 and splits > 1:
-            splits, calm = splits // 2, 0
-        zetas[k + 1], configurations[k + 1], values[k + 1] = state[0], state[1], state[2]
-        gradient = state[3]
+    grids = [np.unique(np.append(np.arange(0, n + 1, stride), n)) for stride in _STRIDES if stride < n] + \
+        [np.arange(n + 1)]
+    grids = [g for i, g in enumerate(grids) if i == len(grids) - 1 or len(g) < len(grids[i + 1])]
+    rows = grids[0]
+    q = robot.inverse_kinematics_path(task.poses[rows[1:]], np.broadcast_to(zeta0, (len(rows) - 1, len(zeta0))),
+                                      q_start=q0, mode=mode, times=task.time[rows[1:]])
+    zeta = np.broadcast_to(zeta0, (len(rows) - 1, len(zeta0))).copy()
+    hessians = None
+    for level, rows in enumerate(grids):
+        if level:
+            known = grids[level - 1]
+            times, known_times = task.time[rows[1:]], task.time[known]
+            zeta = _interpolate(times, known_times, np.vstack([zeta0, zeta]))
+            q = _interpolate(times, known_times, np.vstack([q0, q])) if robot.model.nq == robot.model.nv else \
+                np.vstack([q0, q])[np.searchsorted(known, rows[1:])]
+            hessians = _interpolate(times, known_times[1:], hessians)
+        zeta, q, values, gradients, hessians, fresh, iterations, residual = _implicit_euler(
+            flow, rows, zeta0, zeta, q, hessians, tolerance)
+        if level + 1 < len(grids) and not fresh:  # cheap on this grid, and they start the next one
+            hessians = flow.hessians(q, gradients)
         if progress is not None:
-            progress(k + 1, n)
-    return ReferenceMotion(zeta=zetas, q=configurations, cost=values, substeps=substeps)
+            progress(level + 1, len(grids))
+    value0 = cost.evaluate(KinematicPoints(robot, q0))[0]
+    return ReferenceMotion(zeta=np.vstack([zeta0, zeta]), q=np.vstack([q0, q]), cost=np.concatenate([value0, values]),
+                           iterations=iterations, residual=float(residual))

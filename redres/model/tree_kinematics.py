@@ -1,0 +1,280 @@
+"""Forward kinematics of a Pinocchio tree model at many configurations at once, in numpy.
+
+For a tree of 1-DOF revolute and prismatic joints (aligned or unaligned axes a_i), joint i with
+parent p and placement M_i is placed in the world at oMi = oMp * M_i * exp(a_i q_i), the motion
+being a rotation by q_i [rad] about a_i (Rodrigues) or a translation a_i q_i [m]; a frame on joint
+i is at oMf = oMi * M_f. With w_j and o_j the world axis and origin of joint j, column j of the
+LOCAL_WORLD_ALIGNED Jacobian of a frame at p_f is [w_j x (p_f - o_j); w_j] (revolute) or
+[w_j; 0] (prismatic) when j supports the frame, zero otherwise. Along a joint velocity v, with
+Omega_j the angular velocity of body j and v_f, v_oj the velocities of the points p_f and o_j,
+its time derivative is [(Omega_j x w_j) x (p_f - o_j) + w_j x (v_f - v_oj); Omega_j x w_j]
+(revolute) or [Omega_j x w_j; 0] (prismatic). The joints are a Python loop; the configurations
+are stacked arrays. A model with any other joint type falls back to Pinocchio, one
+configuration at a time, with the same results; so do a few configurations, for speed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+_LWA = pin.LOCAL_WORLD_ALIGNED
+_FEW = 6
+"""Up to this many configurations, Pinocchio one at a time is faster than the stacked arrays."""
+_ALIGNED = {f"JointModel{kind}{name}": (kind == "R", axis) for kind in "RP" for name, axis in zip("XYZ", np.eye(3))}
+"""Revolute (R) and prismatic (P) joints along an axis of their own frame: (revolute?, axis)."""
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of 3-vectors stored along the first axis, broadcast on the others."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    for k, (k1, k2) in enumerate(((1, 2), (2, 0), (0, 1))):
+        np.multiply(a[k1], b[k2], out=out[k])
+        out[k] -= a[k2] * b[k1]
+    return out
+
+
+def _skew(axis: np.ndarray) -> np.ndarray:
+    """The matrix K with K b = axis x b, shape (3, 3)."""
+    x, y, z = axis
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def _native_joint(joint: pin.JointModel) -> tuple[bool, np.ndarray] | None:
+    """(revolute?, unit axis in the joint frame) of a natively supported joint, None for another type."""
+    name = joint.shortname()
+    if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+        return name == "JointModelRevoluteUnaligned", np.array(joint.extract().axis, dtype=float)
+    return _ALIGNED.get(name)
+
+
+@dataclass(frozen=True)
+class FrameStates:
+    """World placements and LOCAL_WORLD_ALIGNED Jacobians of frames at N configurations.
+
+    The last three fields serve :meth:`TreeKinematics.jacobian_variation`; they put vector
+    components first and configurations last, and are None off the native path.
+
+    Attributes:
+        positions: Frame origins in the world [m], shape (N, F, 3).
+        rotations: Frame orientations in the world, shape (N, F, 3, 3).
+        jacobians: LWA frame Jacobians, linear rows 0-2 [m/rad or 1], angular rows 3-5 [1 or 0],
+            shape (N, F, 6, nv).
+        q: The configurations, shape (N, nq).
+        joint_axes: World axis of the joint of each velocity column, shape (3, nv, N).
+        joint_origins: World origin of that joint [m], shape (3, nv, N).
+        frame_origins: ``positions`` as (3, F, N) [m].
+    """
+
+    positions: np.ndarray
+    rotations: np.ndarray
+    jacobians: np.ndarray
+    q: np.ndarray = field(repr=False)
+    joint_axes: np.ndarray | None = field(default=None, repr=False)
+    joint_origins: np.ndarray | None = field(default=None, repr=False)
+    frame_origins: np.ndarray | None = field(default=None, repr=False)
+
+
+class TreeKinematics:
+    """Vectorized frame placements, Jacobians and Jacobian variations of a Pinocchio tree model.
+
+    Args:
+        model: The tree model; it is read once here and must not change afterwards.
+        frames: Ids of the frames of ``model`` to evaluate, in the order of the output arrays.
+    """
+
+    def __init__(self, model: pin.Model, frames: Sequence[int]):
+        self.model = model
+        self.frames = tuple(int(f) for f in frames)
+        self._data = model.createData()
+        self._plans: dict[tuple[bytes, bytes], tuple[np.ndarray, ...]] = {}
+        joints = [_native_joint(model.joints[i]) for i in range(1, model.njoints)]
+        self._vectorized = all(joint is not None for joint in joints)
+        if not self._vectorized:
+            return
+        self._parents = [int(p) for p in model.parents]
+        self._revolute = [False] + [revolute for revolute, _ in joints]
+        self._idx_q = [-1] + [model.joints[i].idx_q for i in range(1, model.njoints)]
+        # joint placement (R0, t0) and axis a: constants @ R_p holds, for each row r of the parent rotation
+        # R_p, the rows r of [R_p R0, R_p R0 K, R_p R0 K^2, R_p R0 a, R_p t0]; index 0 (the universe) is unused
+        self._constants = [np.zeros((11, 3))]
+        for i, (_, axis) in enumerate(joints, start=1):
+            rotation, skew = model.jointPlacements[i].rotation, _skew(axis)
+            self._constants.append(np.column_stack([rotation, rotation @ skew, rotation @ skew @ skew,
+                                                    rotation @ axis, model.jointPlacements[i].translation]).T)
+        # velocity column c belongs to joint column_joint[c]; the body of a joint moves with its parent's
+        self._column_joint = np.argsort([model.joints[i].idx_v for i in range(1, model.njoints)]) + 1
+        column_of = {int(j): c for c, j in enumerate(self._column_joint)}
+        column_of[0] = model.nv  # the universe, at rest
+        self._column_revolute = np.array(self._revolute, dtype=float)[self._column_joint]
+        self._column_parents = [(column_of[j], column_of[self._parents[j]])
+                                for j in range(1, model.njoints) if self._parents[j]]
+        # frames grouped by parent joint, with their transposed [R0 | t0] placements side by side
+        parent_joints = [model.frames[f].parentJoint for f in self.frames]
+        self._frame_column = np.array([column_of[j] for j in parent_joints], dtype=int)
+        self._frame_groups = []
+        for joint in sorted(set(parent_joints)):
+            slots = [s for s, p in enumerate(parent_joints) if p == joint]
+            placements = [model.frames[self.frames[s]].placement for s in slots]
+            constants = np.concatenate([np.column_stack([m.rotation, m.translation]) for m in placements], axis=1)
+            self._frame_groups.append((joint, np.array(slots), constants.T))
+        # the nonzero Jacobian columns, (frame slot, column) pairs, and their places in a flat (F, 6, nv)
+        pairs = [(s, column_of[k]) for s, joint in enumerate(parent_joints) for k in model.supports[joint] if k]
+        self._pair_frame, self._pair_column = np.array(pairs, dtype=int).reshape(-1, 2).T
+        rows = np.arange(6)[:, None]
+        self._pair_place = ((self._pair_frame * 6 + rows) * model.nv + self._pair_column).reshape(-1)
+
+    @property
+    def vectorized(self) -> bool:
+        """True when every joint type is supported natively (no loop over configurations)."""
+        return self._vectorized
+
+    def evaluate(self, q: np.ndarray) -> FrameStates:
+        """Placements and LWA Jacobians of the frames at configurations ``q`` of shape (N, nq)."""
+        q = np.array(q, dtype=float)  # a copy: the states keep it
+        if q.ndim != 2 or q.shape[1] != self.model.nq:
+            raise ValueError(f"q must have shape (N, {self.model.nq}), got {q.shape}")
+        if self._vectorized and len(q) > _FEW:
+            return self._evaluate(q)
+        return self._evaluate_pinocchio(q)
+
+    def jacobian_variation(self, states: FrameStates, velocity: np.ndarray,
+                           rows: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """Time derivatives of rows of the LWA frame Jacobians along joint velocities, shape (N, D, R, nv).
+
+        Args:
+            states: The result of :meth:`evaluate` at N configurations.
+            velocity: D joint velocities per configuration [rad/s or m/s], shape (N, D, nv).
+            rows: (frame slots, components 0-5) of the R rows wanted; default all F * 6 rows,
+                frame by frame (reshape to (N, D, F, 6, nv)).
+        """
+        velocity = np.asarray(velocity, dtype=float)
+        expected = (states.q.shape[0], self.model.nv)
+        if velocity.ndim != 3 or (velocity.shape[0], velocity.shape[2]) != expected:
+            raise ValueError(f"velocity must have shape ({expected[0]}, D, {expected[1]}), got {velocity.shape}")
+        if rows is None:
+            rows = (np.repeat(np.arange(len(self.frames)), 6), np.tile(np.arange(6), len(self.frames)))
+        slots, components = (np.asarray(r, dtype=int) for r in rows)
+        if self._vectorized and states.joint_axes is not None:
+            return self._variation(states, velocity, slots, components)
+        return self._variation_pinocchio(states.q, velocity)[:, :, slots, components]
+
+    def _scatter(self, block: np.ndarray, n: int, d: int) -> np.ndarray:
+        """The nonzero entries (6, pairs, D, N) laid out as (N, D, F * 6 * nv) Jacobians, zero elsewhere."""
+        flat = np.zeros((n, d, len(self.frames) * 6 * self.model.nv))
+        for k in range(d):  # numpy's fancy assignment is fastest from configuration-last rows
+            flat[:, k, self._pair_place] = block[:, :, k].reshape(-1, n).T
+        return flat
+
+    def _row_plan(self, slots: np.ndarray, components: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Index arrays for the Jacobian rows (slots, components), cached per request.
+
+        Returns:
+            The pairs (frame, supporting column) that the rows need, and for each nonzero
+            output entry its component, its pair among those, and its place in (R * nv).
+        """
+        key = (slots.tobytes(), components.tobytes())
+        if key not in self._plans:
+            pairs = np.flatnonzero(np.isin(self._pair_frame, slots))
+            local = {int(p): i for i, p in enumerate(pairs)}
+            source_component, source_pair, place = [], [], []
+            for r, (slot, component) in enumerate(zip(slots, components)):
+                for p in pairs[self._pair_frame[pairs] == slot]:
+                    source_component.append(component)
+                    source_pair.append(local[int(p)])
+                    place.append(r * self.model.nv + self._pair_column[p])
+            self._plans[key] = (pairs, np.array(source_component, dtype=int), np.array(source_pair, dtype=int),
+                                np.array(place, dtype=int))
+        return self._plans[key]
+
+    def _evaluate(self, q: np.ndarray) -> FrameStates:
+        # arrays are (components..., N) here, so that numpy's inner loops run over the configurations
+        n = q.shape[0]
+        rotations = [np.broadcast_to(np.eye(3)[:, :, None], (3, 3, n))]
+        origins, axes = [np.zeros((3, n))], [np.zeros((3, n))]
+        for i in range(1, self.model.njoints):
+            p, angle = self._parents[i], q[:, self._idx_q[i]]
+            moved = self._constants[i] @ rotations[p]  # (3, 11, N)
+            axis, origin = moved[:, 9], origins[p] + moved[:, 10]
+            if self._revolute[i]:  # Rodrigues: R0 exp(K angle) = R0 (I + sin K + (1 - cos) K^2)
+                rotation = moved[:, 0:3] + np.sin(angle) * moved[:, 3:6] + (1.0 - np.cos(angle)) * moved[:, 6:9]
+            else:
+                rotation, origin = moved[:, 0:3], origin + axis * angle
+            rotations.append(rotation)
+            origins.append(origin)
+            axes.append(axis)
+        frame_rotations = np.empty((len(self.frames), 3, 3, n))
+        positions = np.empty((3, len(self.frames), n))
+        for joint, slots, constants in self._frame_groups:
+            placed = (constants @ rotations[joint]).reshape(3, len(slots), 4, n)
+            frame_rotations[slots] = placed[:, :, :3].transpose(1, 0, 2, 3)
+            positions[:, slots] = placed[:, :, 3] + origins[joint][:, None]
+        joint_axes = np.stack(axes, axis=1)[:, self._column_joint]
+        joint_origins = np.stack(origins, axis=1)[:, self._column_joint]
+        revolute_axes = joint_axes * self._column_revolute[:, None]
+        axis = revolute_axes[:, self._pair_column]
+        linear = (_cross(axis, positions[:, self._pair_frame] - joint_origins[:, self._pair_column])
+                  + (joint_axes - revolute_axes)[:, self._pair_column])
+        jacobians = self._scatter(np.concatenate([linear, axis])[:, :, None], n, 1)
+        return FrameStates(np.ascontiguousarray(positions.transpose(2, 1, 0)),
+                           np.ascontiguousarray(frame_rotations.transpose(3, 0, 1, 2)),
+                           jacobians.reshape(n, len(self.frames), 6, self.model.nv), q,
+                           joint_axes, joint_origins, positions)
+
+    def _variation(self, states: FrameStates, velocity: np.ndarray, slots: np.ndarray,
+                   components: np.ndarray) -> np.ndarray:
+        # arrays are (components..., D, N) here; the per-configuration ones have a D axis of size 1
+        n, d = velocity.shape[:2]
+        pairs, source_component, source_pair, place = self._row_plan(slots, components)
+        axes, origins = states.joint_axes[:, :, None], states.joint_origins[:, :, None]
+        revolute = self._column_revolute[:, None, None]
+        revolute_axes = axes * revolute
+        at_origin = axes - revolute_axes - _cross(revolute_axes, origins)
+        # spatial velocities (angular; linear at the world origin) of the body of each column, then of the frames
+        bodies = np.zeros((6, self.model.nv + 1, d, n))  # the last column: the universe, at rest
+        np.multiply(np.concatenate([revolute_axes, at_origin]), velocity.transpose(2, 1, 0), out=bodies[:, :-1])
+        for column, parent in self._column_parents:
+            bodies[:, column] += bodies[:, parent]
+        pair_frame, columns = self._pair_frame[pairs], self._pair_column[pairs]
+        frames = bodies[:, self._frame_column[pair_frame]]
+        positions = states.frame_origins[:, pair_frame, None]
+        bodies = bodies[:, :-1]
+        frame_velocity = frames[3:] + _cross(frames[:3], positions)
+        origin_velocity = bodies[3:, columns] + _cross(bodies[:3, columns], origins[:, columns])
+        turning = _cross(bodies[:3], axes)  # d w_j / dt
+        revolute_turning = turning * revolute
+        pair_turning = revolute_turning[:, columns]
+        linear = _cross(pair_turning, positions - origins[:, columns])
+        linear += _cross(revolute_axes[:, columns], frame_velocity - origin_velocity)
+        linear += (turning - revolute_turning)[:, columns]
+        block = np.concatenate([linear, pair_turning])  # (6, pairs, D, N)
+        flat = np.zeros((n, d, len(slots) * self.model.nv))
+        flat[:, :, place] = block[source_component, source_pair].transpose(2, 1, 0)
+        return flat.reshape(n, d, len(slots), self.model.nv)
+
+    def _evaluate_pinocchio(self, q: np.ndarray) -> FrameStates:
+        model, data, frames = self.model, self._data, self.frames
+        positions = np.empty((len(q), len(frames), 3))
+        rotations = np.empty((len(q), len(frames), 3, 3))
+        jacobians = np.empty((len(q), len(frames), 6, model.nv))
+        for n, configuration in enumerate(q):
+            pin.computeJointJacobians(model, data, configuration)
+            pin.updateFramePlacements(model, data)
+            for s, f in enumerate(frames):
+                positions[n, s], rotations[n, s] = data.oMf[f].translation, data.oMf[f].rotation
+                jacobians[n, s] = pin.getFrameJacobian(model, data, f, _LWA)
+        return FrameStates(positions, rotations, jacobians, q)
+
+    def _variation_pinocchio(self, q: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """All frames' variations, shape (N, D, F, 6, nv)."""
+        model, data = self.model, self._data
+        variation = np.empty(velocity.shape[:2] + (len(self.frames), 6, model.nv))
+        for n, d in np.ndindex(*velocity.shape[:2]):
+            pin.computeJointJacobiansTimeVariation(model, data, q[n], velocity[n, d])
+            pin.updateFramePlacements(model, data)
+            for s, f in enumerate(self.frames):
+                variation[n, d, s] = pin.getFrameJacobianTimeVariation(model, data, f, _LWA)
+        return variation

@@ -1,0 +1,171 @@
+"""TreeKinematics against Pinocchio, configuration by configuration, on the native and fallback paths."""
+
+from __future__ import annotations
+
+import importlib.metadata
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from redres.model.tree_kinematics import TreeKinematics
+
+from conftest import load_variant
+
+LWA = pin.LOCAL_WORLD_ALIGNED
+
+
+def _unit(*axis: float) -> str:
+    """A URDF axis attribute, normalized."""
+    vector = np.array(axis) / np.linalg.norm(axis)
+    return " ".join(repr(float(x)) for x in vector)
+
+
+def _link(name: str) -> str:
+    """A URDF link with a unit inertia."""
+    return (f'<link name="{name}"><inertial><mass value="1"/><origin xyz="0 0 0"/>'
+            f'<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+
+
+def _joint(name: str, kind: str, parent: str, child: str, xyz: str, rpy: str, axis: str) -> str:
+    """A URDF joint, its origin given as xyz [m] and rpy [rad]."""
+    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+            f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>'
+            f'<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>')
+
+
+SPATIAL_URDF = "".join([
+    '<robot name="spatial">',
+    *(_link(name) for name in ("base", "l1", "l2", "l3", "l4", "l5", "b1", "b2", "tool")),
+    _joint("r1", "revolute", "base", "l1", "0.1 -0.2 0.3", "0.3 -0.5 0.7", _unit(0.3, 0.5, 0.81)),
+    _joint("p1", "prismatic", "l1", "l2", "0.4 0.1 -0.2", "-0.2 0.1 1.1", _unit(-0.2, 0.7, 0.4)),
+    _joint("r2", "revolute", "l2", "l3", "0 0.5 0", "1.2 0 -0.4", "1 0 0"),
+    _joint("p2", "prismatic", "l3", "l4", "0.2 0 0.1", "0 0.6 0", "0 0 1"),
+    _joint("r3", "revolute", "l4", "l5", "-0.3 0.2 0.25", "0.1 0.2 0.3", "0 0 -1"),
+    _joint("rb1", "revolute", "l2", "b1", "0.3 -0.1 0.05", "-0.7 0.3 0.2", _unit(-0.6, 0.1, 0.3)),
+    _joint("pb2", "prismatic", "b1", "b2", "0.1 0.1 0.1", "0.5 0.5 0.5", "0 1 0"),
+    _joint("tool_joint", "fixed", "l5", "tool", "0.05 0.1 0.2", "0.4 -0.3 0.9", "1 0 0"),
+    "</robot>"])
+"""A spatial tree: unaligned revolute and prismatic axes, a branch at l2 and a fixed tool frame."""
+
+
+def _robot_data(path: str) -> str:
+    """A URDF shipped by example-robot-data (its data; the Python loaders are a separate package)."""
+    try:
+        root = importlib.metadata.distribution("example-robot-data").locate_file(
+            "cmeel.prefix/share/example-robot-data/robots")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed")
+    file = Path(str(root)) / path
+    if not file.is_file():
+        pytest.skip(f"example-robot-data has no {path}")
+    return str(file)
+
+
+def _model(name: str) -> tuple[pin.Model, np.ndarray]:
+    """A test model and a configuration to scatter random configurations around."""
+    if name == "3PRRR":
+        robot = load_variant("3PRRR")
+        return robot.model, robot.q_home
+    if name == "spatial":
+        model = pin.buildModelFromXML(SPATIAL_URDF)
+    elif name == "spatial free-flyer":
+        model = pin.buildModelFromXML(SPATIAL_URDF, pin.JointModelFreeFlyer())
+    elif name == "solo12":
+        model = pin.buildModelFromUrdf(_robot_data("solo_description/robots/solo12.urdf"), pin.JointModelFreeFlyer())
+    else:
+        model = pin.buildModelFromUrdf(_robot_data({"ur5": "ur_description/urdf/ur5_robot.urdf",
+                                                    "panda": "panda_description/urdf/panda.urdf"}[name]))
+    return model, pin.neutral(model)
+
+
+def _configurations(model: pin.Model, center: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` random configurations around ``center``, shape (count, nq)."""
+    return np.array([pin.integrate(model, center, 0.8 * rng.standard_normal(model.nv)) for _ in range(count)])
+
+
+def _assert_close(actual: np.ndarray, expected: np.ndarray, tolerance: float = 1e-12) -> None:
+    """Equal to ``tolerance`` relative to the largest entry of ``expected`` (absolute below 1)."""
+    np.testing.assert_allclose(actual, expected, rtol=0, atol=tolerance * max(1.0, np.abs(expected).max()))
+
+
+NATIVE = ["3PRRR", "spatial", "ur5", "panda"]
+FALLBACK = ["spatial free-flyer", "solo12"]
+
+
+@pytest.mark.parametrize("name", NATIVE + FALLBACK)
+def test_matches_pinocchio(name: str) -> None:
+    model, center = _model(name)
+    rng = np.random.default_rng(7)
+    frames = list(range(model.nframes))
+    kinematics = TreeKinematics(model, frames)
+    assert kinematics.vectorized == (name in NATIVE)
+    q = _configurations(model, center, 20, rng)
+    velocity = rng.standard_normal((len(q), 2, model.nv))
+    states = kinematics.evaluate(q)
+    variation = kinematics.jacobian_variation(states, velocity)
+    assert states.jacobians.shape == (20, len(frames), 6, model.nv)
+    assert variation.shape == (20, 2, len(frames) * 6, model.nv)
+    variation = variation.reshape(20, 2, len(frames), 6, model.nv)
+    data = model.createData()
+    for n, configuration in enumerate(q):
+        pin.computeJointJacobians(model, data, configuration)
+        pin.updateFramePlacements(model, data)
+        _assert_close(states.positions[n], np.array([data.oMf[f].translation for f in frames]))
+        _assert_close(states.rotations[n], np.array([data.oMf[f].rotation for f in frames]))
+        _assert_close(states.jacobians[n], np.array([pin.getFrameJacobian(model, data, f, LWA) for f in frames]))
+        for d in range(2):
+            pin.computeJointJacobiansTimeVariation(model, data, configuration, velocity[n, d])
+            pin.updateFramePlacements(model, data)
+            _assert_close(variation[n, d],
+                          np.array([pin.getFrameJacobianTimeVariation(model, data, f, LWA) for f in frames]))
+
+
+def test_frame_subset_keeps_order() -> None:
+    model, center = _model("spatial")
+    frames = [model.getFrameId("tool"), 0, model.getFrameId("b2"), model.getFrameId("l3")]
+    q = _configurations(model, center, 3, np.random.default_rng(1))
+    full = TreeKinematics(model, range(model.nframes)).evaluate(q)
+    subset = TreeKinematics(model, frames).evaluate(q)
+    np.testing.assert_array_equal(subset.positions, full.positions[:, frames])
+    np.testing.assert_array_equal(subset.jacobians, full.jacobians[:, frames])
+
+
+@pytest.mark.parametrize("name", ["spatial", "spatial free-flyer"])
+def test_variation_of_chosen_rows_only(name: str) -> None:
+    model, center = _model(name)
+    rng = np.random.default_rng(3)
+    kinematics = TreeKinematics(model, range(model.nframes))
+    states = kinematics.evaluate(_configurations(model, center, 8, rng))  # more than a few: the stacked path
+    velocity = rng.standard_normal((8, 2, model.nv))
+    full = kinematics.jacobian_variation(states, velocity).reshape(8, 2, model.nframes, 6, model.nv)
+    slots, components = np.array([4, 0, 4, 2]), np.array([1, 5, 3, 0])
+    rows = kinematics.jacobian_variation(states, velocity, rows=(slots, components))
+    np.testing.assert_array_equal(rows, full[:, :, slots, components])
+
+
+@pytest.mark.parametrize("name", ["spatial", "3PRRR"])
+def test_variation_is_time_derivative(name: str) -> None:
+    model, center = _model(name)
+    rng = np.random.default_rng(3)
+    kinematics = TreeKinematics(model, range(model.nframes))
+    q = _configurations(model, center, 8, rng)  # more than a few: the stacked path
+    velocity = rng.standard_normal((len(q), 1, model.nv))
+    variation = kinematics.jacobian_variation(kinematics.evaluate(q), velocity)[:, 0].reshape(
+        len(q), model.nframes, 6, model.nv)
+    eps = 1e-5
+    ahead, behind = ([pin.integrate(model, qn, sign * eps * vn[0]) for qn, vn in zip(q, velocity)] for sign in (1, -1))
+    difference = (kinematics.evaluate(np.array(ahead)).jacobians
+                  - kinematics.evaluate(np.array(behind)).jacobians) / (2 * eps)
+    _assert_close(variation, difference, 1e-6)
+
+
+def test_rejects_bad_shapes() -> None:
+    model, center = _model("spatial")
+    kinematics = TreeKinematics(model, [0])
+    with pytest.raises(ValueError, match="q must have shape"):
+        kinematics.evaluate(center)
+    states = kinematics.evaluate(center[None])
+    with pytest.raises(ValueError, match="velocity must have shape"):
+        kinematics.jacobian_variation(states, np.zeros((1, model.nv)))
