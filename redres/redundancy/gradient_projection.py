@@ -37,8 +37,11 @@ from ..model.robot_model import RobotModel
 from ..tasks import Task
 
 _STRIDES = (32, 8, 1)  # time grids, in task steps, from coarse to fine
+_WINDOW = 64  # steps per window where the finest grid is marched window after window
 _HESSIAN_STEP = 1e-6  # [m or rad] finite-difference step of the Hessian
 _ITERATIONS = 40  # Newton iterations per grid before giving up
+_STALLED = 4  # ... or after this many iterations in a row that barely reduce the residual
+_SMALLEST_STEP = 0.05  # the line search's last fraction of a Newton step
 _CONTRACTION = 0.3  # a chord iteration that shrinks the residual less than this refreshes the Hessians
 
 
@@ -57,6 +60,24 @@ class ReferenceMotion:
     zeta: np.ndarray
     q: np.ndarray
     cost: np.ndarray
+    iterations: int
+    residual: float
+
+
+class _StepFailed(RedresError):
+    """No implicit-Euler solution was found on a grid (from the given start)."""
+
+
+@dataclass
+class _Grid:
+    """The implicit-Euler solution on the steps ``rows[1:]`` of a time grid (rows[0]: its fixed start)."""
+
+    rows: np.ndarray
+    zeta: np.ndarray
+    q: np.ndarray
+    values: np.ndarray
+    gradients: np.ndarray
+    hessians: np.ndarray
     iterations: int
     residual: float
 
@@ -104,11 +125,11 @@ class _Flow:
         hessians = (shifted_gradients.reshape(count, nr, nr) - gradients[:, None, :]) / _HESSIAN_STEP
         return 0.5 * (hessians + np.swapaxes(hessians, 1, 2))
 
-    def fail(self, rows: np.ndarray, reached: np.ndarray, zeta: np.ndarray) -> RedresError:
+    def fail(self, rows: np.ndarray, reached: np.ndarray, zeta: np.ndarray) -> _StepFailed:
         """The error for the first step not reached (unreachable pose or H = -inf)."""
         first = int(np.flatnonzero(~reached)[0])
         time = float(self.times[rows[first]])
-        return RedresError(
+        return _StepFailed(
             f"gradient projection left the admissible set of the cost or the reach at t = {time:.4f} s "
             f"(zeta = {np.array2string(zeta[first], precision=4)}); lower the weights")
 
@@ -131,16 +152,16 @@ def _newton_matrix_solve(hessians: np.ndarray, steps: np.ndarray, residual: np.n
 
 
 def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta: np.ndarray, q: np.ndarray,
-                    hessians: np.ndarray | None, tolerance: float
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, int, float]:
-    """Solve the implicit-Euler equations on the poses ``rows`` (rows[0]: the fixed start).
+                    hessians: np.ndarray | None, tolerance: float, fresh_hessians: bool) -> _Grid:
+    """Solve the implicit-Euler equations on the poses ``rows`` by Newton (rows[0]: the fixed start).
 
     Args:
         zeta, q: Starting iterate of steps rows[1:], shapes (K, Nr), (K, nq).
         hessians: Hessians to start the chord iterations with (K, Nr, Nr), or None.
+        fresh_hessians: Return Hessians evaluated at the solution (to start a finer grid).
 
-    Returns:
-        zeta, q, H, grad H, Hessians, whether they are at the returned q, iterations, residual max-norm.
+    Raises:
+        _StepFailed: No convergence, or a step out of reach or of H's admissible set.
     """
     steps = np.diff(flow.times[rows])
     unknown = rows[1:]
@@ -156,11 +177,15 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
     if fresh:
         hessians = flow.hessians(q, gradients)
     norm = np.abs(residual).max()
-    iterations = 0
+    iterations, stalled = 0, 0
     while norm > tolerance:
-        if iterations == _ITERATIONS:
-            raise RedresError(f"gradient projection did not converge on the grid of {len(rows)} steps "
-                              f"(implicit-Euler residual {norm:.3g} after {_ITERATIONS} iterations)")
+        if iterations == _ITERATIONS or stalled == _STALLED:
+            worst = int(np.abs(residual).max(axis=1).argmax())
+            raise _StepFailed(
+                f"gradient projection found no implicit-Euler step at t = {flow.times[unknown[worst]]:.4f} s "
+                f"(zeta = {np.array2string(zeta[worst], precision=4)}, residual {norm:.3g} after {iterations} "
+                f"iterations on a grid of {len(rows)} steps): the flow runs into the border of the cost's "
+                "admissible set or of the reach; lower the weights")
         update = _newton_matrix_solve(hessians, steps, residual)
         tangents = flow.robot.velocity_maps(q)[1]
         fraction = 1.0
@@ -169,7 +194,7 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
             guess = flow.robot.integrate(q, np.einsum("kvj,kj->kv", tangents, fraction * update))
             q_trial, reached, values_trial, gradients_trial = flow.solve(trial, guess, unknown)
             trial_norm = np.abs(residual_of(trial, gradients_trial)).max() if reached.all() else np.inf
-            if trial_norm < norm or fraction < 1e-3:
+            if trial_norm < norm or fraction < _SMALLEST_STEP:
                 break
             if not fresh:  # the reused Hessians may be what fails: refresh them first
                 hessians, fresh = flow.hessians(q, gradients), True
@@ -180,13 +205,16 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
             raise flow.fail(unknown, reached, trial)
         iterations += 1
         contraction = trial_norm / norm
+        stalled = stalled + 1 if contraction > 0.9 else 0
         zeta, q, values, gradients = trial, q_trial, values_trial, gradients_trial
         residual, norm = residual_of(zeta, gradients), trial_norm
         if contraction > _CONTRACTION and norm > tolerance:
             hessians, fresh = flow.hessians(q, gradients), True
         else:
             fresh = False
-    return zeta, q, values, gradients, hessians, fresh, iterations, norm
+    if fresh_hessians and not fresh:
+        hessians = flow.hessians(q, gradients)
+    return _Grid(rows, zeta, q, values, gradients, hessians, iterations, float(norm))
 
 
 def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.ndarray, q_guess: np.ndarray,
@@ -279,25 +307,93 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
     grids = [np.unique(np.append(np.arange(0, n + 1, stride), n)) for stride in _STRIDES if stride < n] + \
         [np.arange(n + 1)]
     grids = [g for i, g in enumerate(grids) if i == len(grids) - 1 or len(g) < len(grids[i + 1])]
-    rows = grids[0]
-    q = robot.inverse_kinematics_path(task.poses[rows[1:]], np.broadcast_to(zeta0, (len(rows) - 1, len(zeta0))),
-                                      q_start=q0, mode=mode, times=task.time[rows[1:]])
-    zeta = np.broadcast_to(zeta0, (len(rows) - 1, len(zeta0))).copy()
-    hessians = None
+    solved: _Grid | None = None  # the finest grid solved so far
+    failed = False
     for level, rows in enumerate(grids):
-        if level:
-            known = grids[level - 1]
-            times, known_times = task.time[rows[1:]], task.time[known]
-            zeta = _interpolate(times, known_times, np.vstack([zeta0, zeta]))
-            q = _interpolate(times, known_times, np.vstack([q0, q])) if robot.model.nq == robot.model.nv else \
-                np.vstack([q0, q])[np.searchsorted(known, rows[1:])]
-            hessians = _interpolate(times, known_times[1:], hessians)
-        zeta, q, values, gradients, hessians, fresh, iterations, residual = _implicit_euler(
-            flow, rows, zeta0, zeta, q, hessians, tolerance)
-        if level + 1 < len(grids) and not fresh:  # cheap on this grid, and they start the next one
-            hessians = flow.hessians(q, gradients)
+        finest = level == len(grids) - 1
+        if finest and failed:  # a coarse step jumped where the flow does not: march the task's grid
+            solved = _march(flow, rows, zeta0, q0, solved, tolerance)
+        else:
+            try:
+                zeta, q, hessians = _start_on(flow, rows, zeta0, q0, solved)
+                solved = _implicit_euler(flow, rows, zeta0, zeta, q, hessians, tolerance, fresh_hessians=not finest)
+            except _StepFailed:
+                failed = True
+                if finest:
+                    solved = _march(flow, rows, zeta0, q0, solved, tolerance)
         if progress is not None:
             progress(level + 1, len(grids))
+    zeta, q, values = solved.zeta, solved.q, solved.values
     value0 = cost.evaluate(KinematicPoints(robot, q0))[0]
     return ReferenceMotion(zeta=np.vstack([zeta0, zeta]), q=np.vstack([q0, q]), cost=np.concatenate([value0, values]),
-                           iterations=iterations, residual=float(residual))
+                           iterations=solved.iterations, residual=solved.residual)
+
+
+def _start_on(flow: _Flow, rows: np.ndarray, zeta0: np.ndarray, q0: np.ndarray, solved: _Grid | None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """A starting iterate on the steps rows[1:]: the coarser solution interpolated, else zeta0 all along.
+
+    Returns:
+        zeta (K, Nr), q (K, nq) and Hessians (K, Nr, Nr) or None.
+    """
+    robot, times = flow.robot, flow.times[rows[1:]]
+    if solved is None:
+        zeta = np.broadcast_to(zeta0, (len(rows) - 1, len(zeta0))).copy()
+        try:
+            q = robot.inverse_kinematics_path(flow.poses[rows[1:]], zeta, q_start=q0, mode=flow.mode, times=times)
+        except RedresError as error:
+            raise _StepFailed(str(error)) from None
+        return zeta, q, None
+    known, known_times = solved.rows, flow.times[solved.rows]
+    zeta = _interpolate(times, known_times, np.vstack([zeta0, solved.zeta]))
+    if robot.model.nq == robot.model.nv:
+        q = _interpolate(times, known_times, np.vstack([q0, solved.q]))
+    else:
+        q = np.vstack([q0, solved.q])[np.searchsorted(known, rows[1:])]
+    return zeta, q, _interpolate(times, known_times[1:], solved.hessians)
+
+
+def _march(flow: _Flow, rows: np.ndarray, zeta0: np.ndarray, q0: np.ndarray, solved: _Grid | None,
+           tolerance: float) -> _Grid:
+    """Solve a grid window after window, each from the end of the one before (halving a window that fails).
+
+    Slower than one Newton over the whole grid, but it follows the flow where a coarser
+    grid's solution is no guide (a step of the coarse grid jumped where the flow does not).
+
+    Raises:
+        RedresError: A single step has no solution (names its time).
+    """
+    count = len(rows) - 1
+    zeta_all, q_all = np.empty((count, len(zeta0))), np.empty((count, len(q0)))
+    values, gradients = np.empty(count), np.empty((count, len(zeta0)))
+    hessians = np.empty((count, len(zeta0), len(zeta0)))
+    guide = None if solved is None else _start_on(flow, rows, zeta0, q0, solved)[0]
+    done, size, zeta_start, q_start = 0, _WINDOW, zeta0, q0
+    iterations, residual = 0, 0.0
+    while done < count:
+        size = min(size, count - done)
+        window = rows[done: done + size + 1]
+        for guided in ((True, False) if guide is not None else (False,)):
+            # the coarser solution, moved to start where this window starts; else zeta held still
+            guess = (guide[done: done + size] - (guide[done - 1] if done else zeta0) + zeta_start if guided
+                     else np.broadcast_to(zeta_start, (size, len(zeta0))).copy())
+            try:
+                q_guess = flow.robot.inverse_kinematics_path(flow.poses[window[1:]], guess, q_start=q_start,
+                                                             mode=flow.mode, times=flow.times[window[1:]])
+                part = _implicit_euler(flow, window, zeta_start, guess, q_guess, None, tolerance,
+                                       fresh_hessians=False)
+                break
+            except RedresError as error:  # _StepFailed, or the start of the window out of reach
+                failure = error
+        else:
+            if size == 1:
+                raise RedresError(str(failure)) from None
+            size //= 2
+            continue
+        chunk = slice(done, done + size)
+        zeta_all[chunk], q_all[chunk], values[chunk] = part.zeta, part.q, part.values
+        gradients[chunk], hessians[chunk] = part.gradients, part.hessians
+        iterations, residual = iterations + part.iterations, max(residual, part.residual)
+        done, zeta_start, q_start = done + size, part.zeta[-1], part.q[-1]
+        size = min(2 * size, _WINDOW)
+    return _Grid(rows, zeta_all, q_all, values, gradients, hessians, iterations, residual)
