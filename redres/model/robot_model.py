@@ -146,7 +146,7 @@ class RobotModel:
         self._resolve_joints(description)
         self._resolve_task(description)
         self._frames = [self.task_frame_id] + [f for loop in self.loops for f in (loop.child_frame, loop.parent_frame)]
-        self._tree = TreeKinematics(self.model, self._frames)
+        self._build_tree(select=False)
         self.q_home = self._assemble_home(description)
         samples = self._sample_configurations()
         self._select_rows(samples)
@@ -272,6 +272,25 @@ class RobotModel:
         # rows of the stacked frame Jacobians, gathered by fancy indexing in one step.
         self._fast = bool(np.all(np.asarray(component, dtype=int) < 3))
         self._gather = (np.array(child, dtype=int), np.array(parent, dtype=int), np.array(component, dtype=int))
+        self._build_tree(select=True)
+
+    def _build_tree(self, select: bool) -> None:
+        """The batched kinematics of the task, cut and tracked frames; with ``select``, only the
+        Jacobian rows that the kept loop rows, the task rows and the tracked frames need."""
+        wanted = None
+        if select:
+            wanted = np.zeros((len(self._frames), 6), dtype=bool)
+            wanted[0, self._task_rows] = True
+            cut_frames = 1 + 2 * len(self.loops)
+            if self._fast:
+                child, parent, component = self._gather
+                wanted[child, component] = wanted[parent, component] = True
+            else:
+                wanted[1:cut_frames] = True
+            wanted[cut_frames:, :3] = True
+        self._tree = TreeKinematics(self.model, self._frames, wanted)
+        self._rows_selected = select
+        self._cache = self._maps = None
 
     @staticmethod
     def _rank(matrix: np.ndarray) -> int:
@@ -841,8 +860,7 @@ class RobotModel:
         new = [f for f in self._frame_ids(frames) if f not in self._frames]
         if new:
             self._frames = self._frames + new
-            self._tree = TreeKinematics(self.model, self._frames)
-            self._cache = self._maps = None
+            self._build_tree(self._rows_selected)
 
     def frame_positions(self, q: np.ndarray, frames: list[str]) -> tuple[np.ndarray, np.ndarray]:
         """World positions [m] of ``frames`` at ``q`` and their Jacobians.

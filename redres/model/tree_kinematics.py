@@ -84,9 +84,11 @@ class TreeKinematics:
     Args:
         model: The tree model; it is read once here and must not change afterwards.
         frames: Ids of the frames of ``model`` to evaluate, in the order of the output arrays.
+        rows: Which Jacobian rows to compute, a boolean mask (F, 6); the others may be left
+            zero (default: all).
     """
 
-    def __init__(self, model: pin.Model, frames: Sequence[int]):
+    def __init__(self, model: pin.Model, frames: Sequence[int], rows: np.ndarray | None = None):
         self.model = model
         self.frames = tuple(int(f) for f in frames)
         self._data = model.createData()
@@ -124,8 +126,10 @@ class TreeKinematics:
         # the nonzero Jacobian columns, (frame slot, column) pairs, and their places in a flat (F, 6, nv)
         pairs = [(s, column_of[k]) for s, joint in enumerate(parent_joints) for k in model.supports[joint] if k]
         self._pair_frame, self._pair_column = np.array(pairs, dtype=int).reshape(-1, 2).T
-        rows = np.arange(6)[:, None]
-        self._pair_place = ((self._pair_frame * 6 + rows) * model.nv + self._pair_column).reshape(-1)
+        # the Jacobian entries to fill: (component, pair) and their places in a flat (F, 6, nv)
+        wanted = np.ones((len(self.frames), 6), dtype=bool) if rows is None else np.asarray(rows, dtype=bool)
+        component, pair = np.nonzero(wanted[self._pair_frame].T)
+        self._fill = (component, pair, (self._pair_frame[pair] * 6 + component) * model.nv + self._pair_column[pair])
 
     @property
     def vectorized(self) -> bool:
@@ -161,13 +165,6 @@ class TreeKinematics:
         if self._vectorized and states.joint_axes is not None:
             return self._variation(states, velocity, slots, components)
         return self._variation_pinocchio(states.q, velocity)[:, :, slots, components]
-
-    def _scatter(self, block: np.ndarray, n: int, d: int) -> np.ndarray:
-        """The nonzero entries (6, pairs, D, N) laid out as (N, D, F * 6 * nv) Jacobians, zero elsewhere."""
-        flat = np.zeros((n, d, len(self.frames) * 6 * self.model.nv))
-        for k in range(d):  # numpy's fancy assignment is fastest from configuration-last rows
-            flat[:, k, self._pair_place] = block[:, :, k].reshape(-1, n).T
-        return flat
 
     def _row_plan(self, slots: np.ndarray, components: np.ndarray) -> tuple[np.ndarray, ...]:
         """Index arrays for the Jacobian rows (slots, components), cached per request.
@@ -218,7 +215,10 @@ class TreeKinematics:
         axis = revolute_axes[:, self._pair_column]
         linear = (_cross(axis, positions[:, self._pair_frame] - joint_origins[:, self._pair_column])
                   + (joint_axes - revolute_axes)[:, self._pair_column])
-        jacobians = self._scatter(np.concatenate([linear, axis])[:, :, None], n, 1)
+        component, pair, place = self._fill
+        jacobians = np.zeros((len(self.frames) * 6 * self.model.nv, n))  # configurations last: fast row fills
+        jacobians[place] = np.concatenate([linear, axis])[component, pair]
+        jacobians = jacobians.T  # a view, (N, F * 6 * nv)
         return FrameStates(np.ascontiguousarray(positions.transpose(2, 1, 0)),
                            np.ascontiguousarray(frame_rotations.transpose(3, 0, 1, 2)),
                            jacobians.reshape(n, len(self.frames), 6, self.model.nv), q,

@@ -127,8 +127,9 @@ def plan(robot: RobotModel, task: Task | None = None, config: PlanningConfig | N
         raise RedresError(f"loop residual {residual:.3g} m exceeds {LOOP_TOLERANCE} m along the plan")
     timing["inverse_kinematics"] = time.perf_counter() - start
     start = time.perf_counter()
-    indicators = robot.singularity_indicators(path)
-    type2, det_a = indicators["type2"], indicators["det_a"]
+    a_matrices = robot.singularity_matrices(path)[0]
+    singular = np.linalg.svd(a_matrices, compute_uv=False)
+    type2, det_a = singular[:, -1] / singular[:, 0], np.linalg.det(a_matrices)
     timing["indicators"] = time.perf_counter() - start
 
     meta = {

@@ -88,6 +88,8 @@ class _Flow:
     def __init__(self, robot: RobotModel, cost: Cost, poses: np.ndarray, times: np.ndarray,
                  mode: tuple[int, ...]):
         self.robot, self.cost, self.poses, self.times, self.mode = robot, cost, poses, times, mode
+        self.rates = np.gradient(poses, times, axis=0) if len(times) > 1 else np.zeros_like(poses)
+        """Task velocities [m/s, rad/s], shape like ``poses``."""
 
     def solve(self, zeta: np.ndarray, q_guess: np.ndarray, rows: np.ndarray | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -250,7 +252,8 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
             shift = max(np.linalg.eigvalsh(hessian).max(), 0.0) + damping * scale
             step = np.linalg.solve(shift * np.eye(len(hessian)) - hessian, gradient[0])
             trial = np.clip(zeta + step, lower, upper)
-            q_trial, reached, value_trial, gradient_trial = flow.solve(trial, q)
+            guess = robot.integrate(q, (robot.velocity_maps(q)[1] @ (trial - zeta)[:, :, None])[:, :, 0])
+            q_trial, reached, value_trial, gradient_trial = flow.solve(trial, guess)
             if reached[0] and value_trial[0] >= value[0]:
                 improved = True
                 break
@@ -267,6 +270,15 @@ def _interpolate(times: np.ndarray, known: np.ndarray, values: np.ndarray) -> np
     flat = values.reshape(len(values), -1)
     return np.column_stack([np.interp(times, known, column) for column in flat.T]).reshape(
         (len(times),) + values.shape[1:])
+
+
+def _hermite(times: np.ndarray, known: np.ndarray, values: np.ndarray, slopes: np.ndarray) -> np.ndarray:
+    """Cubic Hermite interpolation of ``values`` (K, d) with time derivatives ``slopes`` (K, d) at ``times``."""
+    index = np.clip(np.searchsorted(known, times, side="right") - 1, 0, len(known) - 2)
+    span = (known[index + 1] - known[index])[:, None]
+    s = (times - known[index])[:, None] / span
+    return ((2 * s**3 - 3 * s**2 + 1) * values[index] + (s**3 - 2 * s**2 + s) * span * slopes[index]
+            + (3 * s**2 - 2 * s**3) * values[index + 1] + (s**3 - s**2) * span * slopes[index + 1])
 
 
 def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: np.ndarray | None = None,
@@ -303,6 +315,8 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
             from None
     if maximize_start:
         zeta0, q0 = maximize_at_pose(robot, cost, task.poses[0], zeta0, q0, mode)
+    value0, gradient0 = cost.evaluate(KinematicPoints(robot, q0))
+    start = _Grid(np.zeros(1, dtype=int), zeta0[None], q0[None], value0, gradient0, np.zeros((1, 0, 0)), 0, 0.0)
     n = task.stages
     grids = [np.unique(np.append(np.arange(0, n + 1, stride), n)) for stride in _STRIDES if stride < n] + \
         [np.arange(n + 1)]
@@ -312,49 +326,59 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
     for level, rows in enumerate(grids):
         finest = level == len(grids) - 1
         if finest and failed:  # a coarse step jumped where the flow does not: march the task's grid
-            solved = _march(flow, rows, zeta0, q0, solved, tolerance)
+            solved = _march(flow, rows, start, solved, tolerance)
         else:
             try:
-                zeta, q, hessians = _start_on(flow, rows, zeta0, q0, solved)
+                zeta, q, hessians = _start_on(flow, rows, start, solved)
                 solved = _implicit_euler(flow, rows, zeta0, zeta, q, hessians, tolerance, fresh_hessians=not finest)
             except _StepFailed:
                 failed = True
                 if finest:
-                    solved = _march(flow, rows, zeta0, q0, solved, tolerance)
+                    solved = _march(flow, rows, start, solved, tolerance)
         if progress is not None:
             progress(level + 1, len(grids))
-    zeta, q, values = solved.zeta, solved.q, solved.values
-    value0 = cost.evaluate(KinematicPoints(robot, q0))[0]
-    return ReferenceMotion(zeta=np.vstack([zeta0, zeta]), q=np.vstack([q0, q]), cost=np.concatenate([value0, values]),
-                           iterations=solved.iterations, residual=solved.residual)
+    return ReferenceMotion(zeta=np.vstack([zeta0, solved.zeta]), q=np.vstack([q0, solved.q]),
+                           cost=np.concatenate([value0, solved.values]), iterations=solved.iterations,
+                           residual=solved.residual)
 
 
-def _start_on(flow: _Flow, rows: np.ndarray, zeta0: np.ndarray, q0: np.ndarray, solved: _Grid | None
+def _start_on(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """A starting iterate on the steps rows[1:]: the coarser solution interpolated, else zeta0 all along.
+    """A starting iterate on the steps rows[1:]: the coarser solution interpolated, else the start all along.
+
+    The interpolation is cubic Hermite with the flow's own derivatives: zeta' = grad H and
+    q' = dq/dX X' + dq/dzeta zeta'.
+
+    Args:
+        start: The fixed start (one step: zeta, q, gradient).
+        solved: The finest grid solved so far, or None.
 
     Returns:
         zeta (K, Nr), q (K, nq) and Hessians (K, Nr, Nr) or None.
     """
     robot, times = flow.robot, flow.times[rows[1:]]
     if solved is None:
-        zeta = np.broadcast_to(zeta0, (len(rows) - 1, len(zeta0))).copy()
+        zeta = np.broadcast_to(start.zeta[0], (len(rows) - 1, start.zeta.shape[1])).copy()
         try:
-            q = robot.inverse_kinematics_path(flow.poses[rows[1:]], zeta, q_start=q0, mode=flow.mode, times=times)
+            q = robot.inverse_kinematics_path(flow.poses[rows[1:]], zeta, q_start=start.q[0], mode=flow.mode,
+                                              times=times)
         except RedresError as error:
             raise _StepFailed(str(error)) from None
         return zeta, q, None
-    known, known_times = solved.rows, flow.times[solved.rows]
-    zeta = _interpolate(times, known_times, np.vstack([zeta0, solved.zeta]))
+    known_times = flow.times[solved.rows]
+    zetas, slopes = np.vstack([start.zeta, solved.zeta]), np.vstack([start.gradients, solved.gradients])
+    zeta = _hermite(times, known_times, zetas, slopes)
+    configurations = np.vstack([start.q, solved.q])
     if robot.model.nq == robot.model.nv:
-        q = _interpolate(times, known_times, np.vstack([q0, solved.q]))
+        pose_maps, redundant_maps = robot.velocity_maps(configurations)
+        velocity = pose_maps @ flow.rates[solved.rows][:, :, None] + redundant_maps @ slopes[:, :, None]
+        q = _hermite(times, known_times, configurations, velocity[:, :, 0])
     else:
-        q = np.vstack([q0, solved.q])[np.searchsorted(known, rows[1:])]
+        q = configurations[np.searchsorted(solved.rows, rows[1:])]
     return zeta, q, _interpolate(times, known_times[1:], solved.hessians)
 
 
-def _march(flow: _Flow, rows: np.ndarray, zeta0: np.ndarray, q0: np.ndarray, solved: _Grid | None,
-           tolerance: float) -> _Grid:
+def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, tolerance: float) -> _Grid:
     """Solve a grid window after window, each from the end of the one before (halving a window that fails).
 
     Slower than one Newton over the whole grid, but it follows the flow where a coarser
@@ -363,11 +387,11 @@ def _march(flow: _Flow, rows: np.ndarray, zeta0: np.ndarray, q0: np.ndarray, sol
     Raises:
         RedresError: A single step has no solution (names its time).
     """
-    count = len(rows) - 1
+    count, zeta0, q0 = len(rows) - 1, start.zeta[0], start.q[0]
     zeta_all, q_all = np.empty((count, len(zeta0))), np.empty((count, len(q0)))
     values, gradients = np.empty(count), np.empty((count, len(zeta0)))
     hessians = np.empty((count, len(zeta0), len(zeta0)))
-    guide = None if solved is None else _start_on(flow, rows, zeta0, q0, solved)[0]
+    guide = None if solved is None else _start_on(flow, rows, start, solved)[0]
     done, size, zeta_start, q_start = 0, _WINDOW, zeta0, q0
     iterations, residual = 0, 0.0
     while done < count:
