@@ -42,7 +42,8 @@ _HESSIAN_STEP = 1e-6  # [m or rad] finite-difference step of the Hessian
 _ITERATIONS = 40  # Newton iterations per grid before giving up
 _STALLED = 4  # ... or after this many iterations in a row that barely reduce the residual
 _SMALLEST_STEP = 0.05  # the line search's last fraction of a Newton step
-_CONTRACTION = 0.3  # a chord iteration that shrinks the residual less than this refreshes the Hessians
+_ROUND_OFF_STEP = 1e-10  # [m or rad] steps of the maximisation this small are at H's round-off floor
+_CONTRACTION = 0.05  # a chord iteration that shrinks the residual less than this refreshes the Hessians
 
 
 @dataclass(frozen=True)
@@ -226,7 +227,8 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
 
     Damped Newton (Levenberg-Marquardt) on the exact gradient with finite-difference
     Hessians, each step accepted only if H does not decrease, inside the redundant joints'
-    limits; it stops at ``tolerance`` on the gradient or when the steps reach round-off.
+    limits; it stops at ``tolerance`` on the gradient or when a step is below 1e-10 (m or
+    rad), where the finite-difference Hessian meets H's round-off.
 
     Returns:
         The redundant values and the configuration there.
@@ -251,6 +253,8 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
         while damping < 1e12:
             shift = max(np.linalg.eigvalsh(hessian).max(), 0.0) + damping * scale
             step = np.linalg.solve(shift * np.eye(len(hessian)) - hessian, gradient[0])
+            if np.abs(step).max() <= _ROUND_OFF_STEP:
+                break
             trial = np.clip(zeta + step, lower, upper)
             guess = robot.integrate(q, (robot.velocity_maps(q)[1] @ (trial - zeta)[:, :, None])[:, :, 0])
             q_trial, reached, value_trial, gradient_trial = flow.solve(trial, guess)
@@ -258,7 +262,7 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
                 improved = True
                 break
             damping *= 10.0
-        if not improved or np.abs(trial - zeta).max() <= 1e-13:  # at the round-off floor of H
+        if not improved:
             break
         zeta, q, value, gradient = trial, q_trial, value_trial, gradient_trial
         damping = max(damping / 100.0, 1e-12)
