@@ -112,3 +112,21 @@ def test_task_of_another_robot_is_refused(robot):
     task = Task("xy", ("x", "y"), np.array([0.0, 0.1]), np.zeros((2, 2)), 0.1)
     with pytest.raises(ConfigError, match="coordinates"):
         gradient_projection(robot, build_cost(robot, PAPER_WEIGHTS), task)
+
+
+def test_prrr_2rrr_pick_and_place_solves_implicit_euler_through_the_carriage_jump():
+    """Table 2's weights drive PRRR+2RRR's carriage across its stroke in about 0.1 s near t = 1.7 s:
+    the coarse grids cannot follow, the task's grid is marched window by window."""
+    from redres.planning.pipeline import default_task
+
+    robot = load_variant("PRRR+2RRR")
+    task = default_task(robot)
+    cost = build_cost(robot, PAPER_WEIGHTS)
+    reference = gradient_projection(robot, cost, task)
+    assert reference.residual <= 1e-9
+    jump = np.flatnonzero((task.time > 1.5) & (task.time < 1.9))
+    assert np.ptp(reference.zeta[jump]) > 0.2  # [m]: the carriage does cross its stroke here
+    for k in jump:  # one configuration at a time, independently of the batch
+        np.testing.assert_allclose(robot.pose(reference.q[k]), task.poses[k], atol=1e-10)
+        gradient = _at(cost, robot, reference.q[k])[1]
+        np.testing.assert_allclose(reference.zeta[k] - reference.zeta[k - 1], task.dt * gradient, atol=1e-9)
