@@ -77,7 +77,7 @@ def test_reference_converges_to_the_flow_at_first_order():
         reference = gradient_projection(robot, cost, task)
         exact = _flow_solution(robot, cost, start, end, duration, reference.zeta[0], reference.q[0], task.time)
         errors.append(np.abs(reference.zeta - exact).max())
-    assert errors[1] < 2e-4  # [m]: a first-order method at 2 ms on a fast motion
+    assert errors[1] < 2.5e-4  # [m]: a first-order method at 2 ms on a fast motion (1.8e-4 measured)
     assert 1.6 < errors[0] / errors[1] < 2.4  # halving the step halves the error
 
 

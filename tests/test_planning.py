@@ -180,8 +180,8 @@ def test_config_imports_a_module_that_registers_a_cost(tmp_path, monkeypatch):
         "@COSTS.register('lab_centred')\n"
         "class Centred(Cost):\n"
         "    name = 'lab_centred'\n"
-        "    def evaluate(self, point):\n"
-        "        return -float(point.redundant @ point.redundant), -2.0 * point.redundant\n")
+        "    def evaluate(self, points):\n"
+        "        return -(points.redundant**2).sum(axis=1), -2.0 * points.redundant\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     path = tmp_path / "config.toml"
     path.write_text('imports = ["lab_costs"]\n[costs]\nlab_centred = 1.0\n')

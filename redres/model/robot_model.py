@@ -454,10 +454,13 @@ class RobotModel:
             converged[index[done]] = True
             index, residual, matrix = index[~done], residual[~done], matrix[~done]
             if matrix.shape[1] == matrix.shape[2]:
-                singular = np.abs(np.linalg.det(matrix)) < 1e-300
-                matrix[singular] = np.eye(matrix.shape[1])
-                delta = -_solve(matrix, residual[:, :, None])[:, :, 0]
-                delta[singular] = np.inf
+                try:
+                    delta = -_solve(matrix, residual[:, :, None])[:, :, 0]
+                except np.linalg.LinAlgError:  # some are singular: they fail, the others go on
+                    singular = np.abs(np.linalg.det(matrix)) < 1e-300
+                    matrix[singular] = np.eye(matrix.shape[1])
+                    delta = -_solve(matrix, residual[:, :, None])[:, :, 0]
+                    delta[singular] = np.inf
             else:
                 delta = -np.einsum("nij,nj->ni", np.linalg.pinv(matrix), residual)
             size = np.abs(delta).max(axis=1, initial=0.0)
