@@ -19,7 +19,8 @@ of H in zeta, by finite differences of the exact gradient) and :math:`-I` below,
 banded LAPACK solve per iteration; every evaluation (inverse kinematics, H, its gradient)
 is one batched call over all steps. A coarse time grid is solved first; its solution and
 Hessians, interpolated, start the next finer grid, whose iterations then reuse those
-Hessians (a chord method) until they stop contracting.
+Hessians (a chord method) until they stop contracting. Where a coarse step cannot follow
+the flow (it jumps, or has no solution), the task's grid is marched window by window.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from ..exceptions import ConfigError, PoseUnreachable, RedresError
 from ..model.robot_model import RobotModel
 from ..tasks import Task
 
-_STRIDES = (32, 8, 1)  # time grids, in task steps, from coarse to fine
+_STRIDES = (16, 1)  # time grids, in task steps, from coarse to fine
 _WINDOW = 64  # steps per window where the finest grid is marched window after window
 _HESSIAN_STEP = 1e-6  # [m or rad] finite-difference step of the Hessian
 _ITERATIONS = 40  # Newton iterations per grid before giving up
