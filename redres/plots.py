@@ -86,21 +86,35 @@ def plot_plan(plan: Plan, folder: Path) -> list[Path]:
 
 
 def _singularity_grid(robot, alpha: float, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-    """det A of a non-redundant robot over an (x, y) grid at angle ``alpha`` (NaN: unreachable)."""
-    values = np.full((len(ys), len(xs)), np.nan)
+    """det A of a non-redundant robot over an (x, y) grid at angle ``alpha`` (NaN: unreachable).
+
+    All grid points are solved at once from the pose (0, 0, alpha); the points that this
+    does not reach are tried again from a reached neighbour in their row, sweeping the
+    grid until no new point is reached.
+    """
+    x, y = np.meshgrid(xs, ys)
+    poses = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, alpha)])
+    none = np.zeros((len(poses), 0))
     start = robot.inverse_kinematics([0.0, 0.0, alpha])
-    row_start = start
-    for i, y in enumerate(ys):
-        q = row_start
-        for j, x in enumerate(xs):
-            try:
-                q = robot.inverse_kinematics([x, y, alpha], q_guess=q, mode=robot.home_mode)
-            except RedresError:
-                continue
-            if j == 0:
-                row_start = q
-            values[i, j] = np.linalg.det(robot.singularity_matrices(q)[0])
-    return values
+    q, reached = robot.solve_inverse_kinematics(poses, none, np.broadcast_to(start, (len(poses), len(start))),
+                                                robot.home_mode)
+    while not reached.all():
+        grid = reached.reshape(x.shape)
+        left = np.zeros_like(grid)
+        left[:, 1:] = grid[:, :-1] & ~grid[:, 1:]
+        right = np.zeros_like(grid)
+        right[:, :-1] = grid[:, 1:] & ~grid[:, :-1]
+        targets = np.flatnonzero((left | right).ravel())
+        if not len(targets):
+            break
+        neighbours = np.where(left.ravel()[targets], targets - 1, targets + 1)
+        q[targets], reached[targets] = robot.solve_inverse_kinematics(poses[targets], none[targets], q[neighbours],
+                                                                      robot.home_mode)
+        if not reached[targets].any():
+            break
+    values = np.full(len(poses), np.nan)
+    values[reached] = np.linalg.det(robot.singularity_matrices(q[reached])[0])
+    return values.reshape(x.shape)
 
 
 def compare_variants(robot_name: str, folder: Path, task_file: str | None = None, config_file: str | None = None,

@@ -101,11 +101,6 @@ def _batch(q) -> tuple[np.ndarray, bool]:
     return (q[None], True) if q.ndim == 1 else (q, False)
 
 
-def _solve(matrix: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """Solve stacked square systems (N, k, k) x = (N, k, c)."""
-    return np.linalg.solve(matrix, right)
-
-
 def _wrap(angle: np.ndarray) -> np.ndarray:
     """Angle wrapped to [-pi, pi) [rad]."""
     return (angle + np.pi) % (2 * np.pi) - np.pi
@@ -455,11 +450,11 @@ class RobotModel:
             index, residual, matrix = index[~done], residual[~done], matrix[~done]
             if matrix.shape[1] == matrix.shape[2]:
                 try:
-                    delta = -_solve(matrix, residual[:, :, None])[:, :, 0]
+                    delta = -np.linalg.solve(matrix, residual[:, :, None])[:, :, 0]
                 except np.linalg.LinAlgError:  # some are singular: they fail, the others go on
                     singular = np.abs(np.linalg.det(matrix)) < 1e-300
                     matrix[singular] = np.eye(matrix.shape[1])
-                    delta = -_solve(matrix, residual[:, :, None])[:, :, 0]
+                    delta = -np.linalg.solve(matrix, residual[:, :, None])[:, :, 0]
                     delta[singular] = np.inf
             else:
                 delta = -np.einsum("nij,nj->ni", np.linalg.pinv(matrix), residual)
