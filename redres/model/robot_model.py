@@ -141,6 +141,8 @@ class RobotModel:
         self._resolve_joints(description)
         self._resolve_task(description)
         self._frames = [self.task_frame_id] + [f for loop in self.loops for f in (loop.child_frame, loop.parent_frame)]
+        self._slots = {frame: slot for slot, frame in reversed(list(enumerate(self._frames)))}  # frame id -> slot
+        self._tracked: set[int] = set()  # slots whose positions' Jacobians frame_positions reads
         self._build_tree(select=False)
         self.q_home = self._assemble_home(description)
         samples = self._sample_configurations()
@@ -282,7 +284,7 @@ class RobotModel:
                 wanted[child, component] = wanted[parent, component] = True
             else:
                 wanted[1:cut_frames] = True
-            wanted[cut_frames:, :3] = True
+            wanted[sorted(self._tracked), :3] = True
         self._tree = TreeKinematics(self.model, self._frames, wanted)
         self._rows_selected = select
         self._cache = self._maps = None
@@ -792,17 +794,17 @@ class RobotModel:
         others, redundant = self._actuator_columns
         tangents = maps[:, :, m:]
         d_loops, d_task = self._jacobian_variation(states, np.swapaxes(tangents, 1, 2))
-        d_maps = -(inverse[:, None] @ (np.concatenate([d_loops, d_task], axis=2) @ maps[:, None]))
-        rows = self._other_rows  # rows of the other actuators among the unknowns
+        # d Phi on the other actuators' rows only: -(S^-1)[rows] dC Phi
+        d_maps = -((inverse[:, None, self._other_rows] @ np.concatenate([d_loops, d_task], axis=2)) @ maps[:, None])
         inverse_p = np.linalg.inv(maps[:, self.actuated_v[others], :m])  # J_theta
         j_zeta = -inverse_p @ maps[:, self.actuated_v[others], m:]
         jacobian = np.empty((len(batch), m, na))
         jacobian[:, :, others], jacobian[:, :, redundant] = inverse_p, j_zeta
-        d_theta = -inverse_p[:, None] @ d_maps[:, :, rows, :m] @ inverse_p[:, None]
+        d_theta = -inverse_p[:, None] @ d_maps[:, :, :, :m] @ inverse_p[:, None]
         derivatives = np.empty((len(batch), len(redundant), m, na))
         derivatives[:, :, :, others] = d_theta
         derivatives[:, :, :, redundant] = -(d_theta @ maps[:, None, self.actuated_v[others], m:]
-                                           + inverse_p[:, None] @ d_maps[:, :, rows, m:])
+                                           + inverse_p[:, None] @ d_maps[:, :, :, m:])
         if single:
             return jacobian[0], derivatives[0], tangents[0]
         return jacobian, derivatives, tangents
@@ -855,10 +857,25 @@ class RobotModel:
         Raises:
             FrameNotFound: If a frame does not exist.
         """
-        new = [f for f in self._frame_ids(frames) if f not in self._frames]
-        if new:
-            self._frames = self._frames + new
+        new = []
+        for frame in self._frame_ids(frames):
+            if frame not in self._slots:
+                # a frame placed like one already evaluated (a cut frame at a link's point) shares its slot
+                same = [s for s, f in enumerate(self._frames) if self._same_place(f, frame)]
+                if same:
+                    self._slots[frame] = same[0]
+                else:
+                    self._slots[frame] = len(self._frames) + len(new)
+                    new.append(frame)
+        tracked = self._tracked | {self._slots[frame] for frame in self._frame_ids(frames)}
+        if new or tracked != self._tracked:
+            self._frames, self._tracked = self._frames + new, tracked
             self._build_tree(self._rows_selected)
+
+    def _same_place(self, first: int, second: int) -> bool:
+        """Whether two frames are on the same joint at the same placement."""
+        a, b = self.model.frames[first], self.model.frames[second]
+        return a.parentJoint == b.parentJoint and a.placement.isApprox(b.placement, 1e-12)
 
     def frame_positions(self, q: np.ndarray, frames: list[str]) -> tuple[np.ndarray, np.ndarray]:
         """World positions [m] of ``frames`` at ``q`` and their Jacobians.
@@ -870,7 +887,7 @@ class RobotModel:
             FrameNotFound: If a frame does not exist.
         """
         self.track_frames(frames)
-        slots = [self._frames.index(f) for f in self._frame_ids(frames)]
+        slots = [self._slots[f] for f in self._frame_ids(frames)]
         batch, single = _batch(q)
         states = self._states(batch)
         positions, jacobians = states.positions[:, slots], states.jacobians[:, slots, :3]
