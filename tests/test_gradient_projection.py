@@ -95,7 +95,7 @@ def test_start_is_a_local_maximum_found_by_an_independent_optimiser(robot):
     other = scipy.optimize.minimize(negative, np.zeros(2), method="Nelder-Mead",
                                     options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 4000})
     np.testing.assert_allclose(zeta, other.x, atol=1e-6)
-    assert value >= -other.fun - 1e-12
+    assert value >= -other.fun - 1e-12 * abs(value)  # H1 carries about 14 significant digits
 
 
 def test_flow_at_a_frozen_pose_never_decreases_h():
