@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import re
 
 import numpy as np
 import pytest
@@ -307,8 +308,26 @@ def test_banded_failures_name_the_actuator_and_the_iteration() -> None:
                                      names=["left", "right"])
     with pytest.raises(QPSubproblemFailed, match="(left|right): .*interior point .* 2 iterations"):
         solve_banded_qp(problem, max_iterations=2)
-    with pytest.raises(QPSubproblemFailed, match="(left|right): .*not certified after 1 "):
-        solve_banded_qp(problem, max_polish=1)  # this case needs a second, repaired solve
+    unpolished = solve_banded_qp(problem, max_polish=1)  # this case needs a second, repaired solve
+    assert re.match("(left|right): .*not certified after 1 ", unpolished.unpolished)
+    polished = solve_banded_qp(problem)
+    assert not polished.unpolished
+    assert 0.0 <= unpolished.cost - polished.cost <= 1e-6 * polished.cost  # the interior point's plan
+
+
+def test_dependent_velocity_chain_keeps_the_interior_point_plan() -> None:
+    """From rest to the velocity limit by a bang-bang of round numbers (30 m/s^3 for 25 steps
+    of 4 ms each way gives 0.3 m/s exactly): the exact polish's KKT matrix is singular."""
+    t = np.arange(201) * DT
+    ref = np.stack([0.3 * (t > 0.1), -0.3 * (t > 0.2)], axis=1)
+    limits = Limits(jerk=30.0, velocity=0.3)
+    banded = smooth(ref, DT, limits=limits, method="banded")
+    assert "singular full-state KKT matrix" in banded.fallback
+    qp = smooth(ref, DT, limits=limits, method="qp")
+    assert abs(banded.cost - qp.cost) <= 1e-6 * qp.cost
+    assert np.abs(banded.velocity).max() <= 0.3 + 1e-9 and np.abs(banded.acceleration[-1]).max() <= 1e-9
+    default = smooth(ref, DT, limits=limits)  # the pipeline's method: no slow proxsuite fallback
+    assert default.method == "banded" and "interior point" in default.fallback
 
 
 @pytest.mark.parametrize("limits,method", [(Limits(jerk=30.0), "ddp"),

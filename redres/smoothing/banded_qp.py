@@ -39,9 +39,10 @@ Degenerate optima: where J does not depend on some jerk (``c_fa = 0`` soft, or
 dependent active limits of bang-bang chains are thinned (see
 :meth:`_StateKKT.independent`). Not resolved: chains that fix the velocity at both ends
 (e.g. a bang-bang from rest that reaches a velocity limit exactly) and dependencies
-through positions; the solve then fails with :class:`~redres.exceptions.QPSubproblemFailed`
-(round numbers can do it: jerk 30, velocity 0.3, dt 4 ms; no failure in 630 randomised
-problems, 230 of them with velocity or position limits).
+through positions; the polish then fails, and the interior point's last iterate (optimal
+to its tolerance, every limit held) is the plan, with ``unpolished`` saying why (round
+numbers can do it: jerk 30, velocity 0.3, dt 4 ms, or the 3PRRR's 16 m/s^3, 0.8 m/s^2 and
+0.2 m/s, where a carriage reaches 0.2 m/s after 0.05 + 0.2 + 0.05 s exactly).
 """
 
 from __future__ import annotations
@@ -105,7 +106,9 @@ class BandedQPSolution:
             ``r + f`` of family f.
         iterations: Interior-point iterations (the actuators iterate together).
         polish_solves: Full-state KKT solves of the polish (1 when the interior point
-            proposed the optimal active set).
+            proposed the optimal active set; 0 when it failed).
+        unpolished: Why the exact polish failed, if it did (then ``jerk`` is the interior
+            point's last iterate, optimal to its tolerance, not exact); "" otherwise.
     """
 
     jerk: Matrix
@@ -114,6 +117,7 @@ class BandedQPSolution:
     active: dict[str, np.ndarray]
     iterations: int
     polish_solves: int
+    unpolished: str = ""
 
     @property
     def holds_state_limit(self) -> bool:
@@ -254,7 +258,7 @@ class _Condensed:
 
 
 def _interior_point(data: _Data, tolerance: float, max_iterations: int
-                    ) -> tuple[np.ndarray, Matrix, int]:
+                    ) -> tuple[np.ndarray, Matrix, int, Matrix]:
     """Mehrotra predictor-corrector on the condensed form, all actuators at once.
 
     Both sides of each limited row are one-sided constraints ``sign (G x - bound) = s >= 0``
@@ -273,8 +277,8 @@ def _interior_point(data: _Data, tolerance: float, max_iterations: int
     change over the last iteration.
 
     Returns:
-        The proposed active set (L, Nr, n) int8, the rows' multipliers (both sides summed)
-        and the iterations done.
+        The proposed active set (L, Nr, n) int8, the rows' multipliers (both sides summed),
+        the iterations done and the last iterate's jerks (Nr, n), optimal to ``tolerance``.
 
     Raises:
         QPSubproblemFailed: A Newton matrix stayed singular, or no convergence.
@@ -363,7 +367,7 @@ def _interior_point(data: _Data, tolerance: float, max_iterations: int
     active = np.zeros(data.lower.shape, dtype=np.int8)
     active[on[1]] = 1
     active[on[0]] = -1
-    return active, (mask * z).sum(0), it
+    return active, (mask * z).sum(0), it, y[0]
 
 
 class _StateKKT:
@@ -568,12 +572,16 @@ def solve_banded_qp(problem: SmoothingProblem, tolerance: float = 1e-9,
     at_rest = (data.weight * data.target ** 2).sum((0, 2)) + data.constant == 0.0
     cols = np.flatnonzero(~(pinching.any((0, 2)) | at_rest))
     iterations = solves = 0
+    unpolished = ""
     if cols.size:
         data = data if cols.size == nr else _data(problem, cols)
-        guess, strength, iterations = _interior_point(data, tolerance, max_iterations)
-        u, certified, solves = _polish(data, guess, strength, tolerance, max_polish)
+        guess, strength, iterations, interior = _interior_point(data, tolerance, max_iterations)
+        try:
+            u, certified, solves = _polish(data, guess, strength, tolerance, max_polish)
+        except QPSubproblemFailed as error:  # dependent active limits: keep the interior point's plan
+            u, certified, solves, unpolished = interior, guess, 0, str(error)
         jerk[:, cols] = u.T
         for j, f in enumerate(data.limited):
             active[FAMILIES[f]][:, cols] = certified[j].T
     traj = problem.integrate(jerk)
-    return BandedQPSolution(jerk, traj, problem.cost(traj), active, iterations, solves)
+    return BandedQPSolution(jerk, traj, problem.cost(traj), active, iterations, solves, unpolished)

@@ -117,11 +117,13 @@ def _plan(problem: SmoothingProblem, method: str) -> _Plan:
         return (sol.jerk, sol.iterations, "ddp", sol.converged,
                 f"banded solve failed ({err}); DDP from its coarse-to-fine start")
     kept = (banded.jerk, banded.iterations + banded.polish_solves, "banded", True)
+    unpolished = (f"; the exact polish failed ({banded.unpolished}): the interior point's plan, optimal "
+                  "to 1e-9" if banded.unpolished else "")
     if method == "banded":
-        return *kept, ""
+        return *kept, unpolished.lstrip("; ")
     if banded.holds_state_limit:
         return *kept, ("a velocity or position limit is active at the optimum, which the DDP "
-                       "does not hold: kept the banded whole-horizon plan")
+                       "does not hold: kept the banded whole-horizon plan" + unpolished)
     sol = solve_ddp(problem, warm_start=banded.jerk)
     if not (sol.converged and np.isfinite(sol.cost)):
         return *kept, (f"the DDP did not converge from the banded optimum (cost {sol.cost}); "
