@@ -97,32 +97,41 @@ class TreeKinematics:
         self._vectorized = all(joint is not None for joint in joints)
         if not self._vectorized:
             return
-        self._parents = [int(p) for p in model.parents]
-        self._revolute = [False] + [revolute for revolute, _ in joints]
-        self._idx_q = [-1] + [model.joints[i].idx_q for i in range(1, model.njoints)]
-        # joint placement (R0, t0) and axis a: constants @ R_p holds, for each row r of the parent rotation
-        # R_p, the rows r of [R_p R0, R_p R0 K, R_p R0 K^2, R_p R0 a, R_p t0]; index 0 (the universe) is unused
-        self._constants = [np.zeros((11, 3))]
-        for i, (_, axis) in enumerate(joints, start=1):
-            rotation, skew = model.jointPlacements[i].rotation, _skew(axis)
-            self._constants.append(np.column_stack([rotation, rotation @ skew, rotation @ skew @ skew,
-                                                    rotation @ axis, model.jointPlacements[i].translation]).T)
+        parents = [int(p) for p in model.parents]
+        depth = [0] * model.njoints
+        for i in range(1, model.njoints):
+            depth[i] = depth[parents[i]] + 1
+        # joints level by level (a joint's parent is on the level before): one batch of arrays per level.
+        # For joint placement (R0, t0) and axis a, constants @ R_p holds, for each row r of the parent
+        # rotation R_p, the rows r of [R_p R0, R_p R0 K, R_p R0 K^2, R_p R0 a, R_p t0] (K: a's cross matrix)
+        self._levels = []
+        for level in range(1, max(depth) + 1):
+            members = [i for i in range(1, model.njoints) if depth[i] == level]
+            constants = []
+            for i in members:
+                rotation, axis = model.jointPlacements[i].rotation, joints[i - 1][1]
+                skew = _skew(axis)
+                constants.append(np.column_stack([rotation, rotation @ skew, rotation @ skew @ skew,
+                                                  rotation @ axis, model.jointPlacements[i].translation]).T)
+            self._levels.append((np.array(members), np.array([parents[i] for i in members]),
+                                 np.array(constants)[:, None], np.array([model.joints[i].idx_q for i in members]),
+                                 np.array([joints[i - 1][0] for i in members])[:, None]))
         # velocity column c belongs to joint column_joint[c]; the body of a joint moves with its parent's
         self._column_joint = np.argsort([model.joints[i].idx_v for i in range(1, model.njoints)]) + 1
         column_of = {int(j): c for c, j in enumerate(self._column_joint)}
         column_of[0] = model.nv  # the universe, at rest
-        self._column_revolute = np.array(self._revolute, dtype=float)[self._column_joint]
-        self._column_parents = [(column_of[j], column_of[self._parents[j]])
-                                for j in range(1, model.njoints) if self._parents[j]]
-        # frames grouped by parent joint, with their transposed [R0 | t0] placements side by side
+        revolute = [False] + [kind for kind, _ in joints]
+        self._column_revolute = np.array(revolute, dtype=float)[self._column_joint]
+        self._column_levels = [(np.array([column_of[int(j)] for j in members]),
+                                np.array([column_of[int(p)] for p in level_parents]))
+                               for members, level_parents, *_ in self._levels]
+        # frames: their parent joints and transposed [R0 | t0] placements, (F, 1, 4, 3)
         parent_joints = [model.frames[f].parentJoint for f in self.frames]
+        self._frame_joint = np.array(parent_joints, dtype=int)
         self._frame_column = np.array([column_of[j] for j in parent_joints], dtype=int)
-        self._frame_groups = []
-        for joint in sorted(set(parent_joints)):
-            slots = [s for s, p in enumerate(parent_joints) if p == joint]
-            placements = [model.frames[self.frames[s]].placement for s in slots]
-            constants = np.concatenate([np.column_stack([m.rotation, m.translation]) for m in placements], axis=1)
-            self._frame_groups.append((joint, np.array(slots), constants.T))
+        self._frame_constants = np.array([np.column_stack([model.frames[f].placement.rotation,
+                                                           model.frames[f].placement.translation]).T
+                                          for f in self.frames]).reshape(len(self.frames), 1, 4, 3)
         # the nonzero Jacobian columns, (frame slot, column) pairs, and their places in a flat (F, 6, nv)
         pairs = [(s, column_of[k]) for s, joint in enumerate(parent_joints) for k in model.supports[joint] if k]
         self._pair_frame, self._pair_column = np.array(pairs, dtype=int).reshape(-1, 2).T
@@ -190,27 +199,24 @@ class TreeKinematics:
     def _evaluate(self, q: np.ndarray) -> FrameStates:
         # arrays are (components..., N) here, so that numpy's inner loops run over the configurations
         n = q.shape[0]
-        rotations = [np.broadcast_to(np.eye(3)[:, :, None], (3, 3, n))]
-        origins, axes = [np.zeros((3, n))], [np.zeros((3, n))]
-        for i in range(1, self.model.njoints):
-            p, angle = self._parents[i], q[:, self._idx_q[i]]
-            moved = self._constants[i] @ rotations[p]  # (3, 11, N)
-            axis, origin = moved[:, 9], origins[p] + moved[:, 10]
-            if self._revolute[i]:  # Rodrigues: R0 exp(K angle) = R0 (I + sin K + (1 - cos) K^2)
-                rotation = moved[:, 0:3] + np.sin(angle) * moved[:, 3:6] + (1.0 - np.cos(angle)) * moved[:, 6:9]
-            else:
-                rotation, origin = moved[:, 0:3], origin + axis * angle
-            rotations.append(rotation)
-            origins.append(origin)
-            axes.append(axis)
-        frame_rotations = np.empty((len(self.frames), 3, 3, n))
-        positions = np.empty((3, len(self.frames), n))
-        for joint, slots, constants in self._frame_groups:
-            placed = (constants @ rotations[joint]).reshape(3, len(slots), 4, n)
-            frame_rotations[slots] = placed[:, :, :3].transpose(1, 0, 2, 3)
-            positions[:, slots] = placed[:, :, 3] + origins[joint][:, None]
-        joint_axes = np.stack(axes, axis=1)[:, self._column_joint]
-        joint_origins = np.stack(origins, axis=1)[:, self._column_joint]
+        rotations = np.empty((self.model.njoints, 3, 3, n))  # row r of joint i's rotation: rotations[i, r]
+        rotations[0] = np.eye(3)[:, :, None]
+        origins, axes = np.zeros((self.model.njoints, 3, n)), np.zeros((self.model.njoints, 3, n))
+        for members, level_parents, constants, idx_q, revolute in self._levels:
+            moved = constants @ rotations[level_parents]  # (L, 3, 11, N)
+            angle = q[:, idx_q].T  # (L, N)
+            # Rodrigues: R0 exp(K angle) = R0 (I + sin K + (1 - cos) K^2); prismatic: a translation along a
+            sine = np.where(revolute, np.sin(angle), 0.0)[:, None, None]
+            versine = np.where(revolute, 1.0 - np.cos(angle), 0.0)[:, None, None]
+            rotations[members] = moved[:, :, 0:3] + sine * moved[:, :, 3:6] + versine * moved[:, :, 6:9]
+            axes[members] = moved[:, :, 9]
+            origins[members] = origins[level_parents] + moved[:, :, 10] + moved[:, :, 9] * np.where(
+                revolute, 0.0, angle)[:, None]
+        placed = self._frame_constants @ rotations[self._frame_joint]  # (F, 3, 4, N)
+        frame_rotations = placed[:, :, :3]
+        positions = (placed[:, :, 3] + origins[self._frame_joint]).transpose(1, 0, 2)  # (3, F, N)
+        joint_axes = axes[self._column_joint].transpose(1, 0, 2)
+        joint_origins = origins[self._column_joint].transpose(1, 0, 2)
         revolute_axes = joint_axes * self._column_revolute[:, None]
         axis = revolute_axes[:, self._pair_column]
         linear = (_cross(axis, positions[:, self._pair_frame] - joint_origins[:, self._pair_column])
@@ -236,8 +242,8 @@ class TreeKinematics:
         # spatial velocities (angular; linear at the world origin) of the body of each column, then of the frames
         bodies = np.zeros((6, self.model.nv + 1, d, n))  # the last column: the universe, at rest
         np.multiply(np.concatenate([revolute_axes, at_origin]), velocity.transpose(2, 1, 0), out=bodies[:, :-1])
-        for column, parent in self._column_parents:
-            bodies[:, column] += bodies[:, parent]
+        for columns, parent_columns in self._column_levels:
+            bodies[:, columns] += bodies[:, parent_columns]
         pair_frame, columns = self._pair_frame[pairs], self._pair_column[pairs]
         frames = bodies[:, self._frame_column[pair_frame]]
         positions = states.frame_origins[:, pair_frame, None]
