@@ -18,8 +18,9 @@ Jacobian is block lower-bidiagonal, :math:`I - h_k G_k` on the diagonal (G: the 
 of H in zeta, by finite differences of the exact gradient) and :math:`-I` below, one
 banded LAPACK solve per iteration; every evaluation (inverse kinematics, H, its gradient)
 is one batched call over all steps. A coarse time grid is solved first; its solution and
-Hessians, interpolated, start the next finer grid, whose iterations then reuse those
-Hessians (a chord method) until they stop contracting. Where a coarse step cannot follow
+Hessians, interpolated, start the next finer grid. Between finite-difference refreshes
+(where an iteration stops contracting), each step's Hessian follows the iterates by a
+symmetric secant (Powell-symmetric-Broyden) update. Where a coarse step cannot follow
 the flow (it jumps, or has no solution), the task's grid is marched window by window.
 """
 
@@ -44,7 +45,7 @@ _ITERATIONS = 40  # Newton iterations per grid before giving up
 _STALLED = 4  # ... or after this many iterations in a row that barely reduce the residual
 _SMALLEST_STEP = 0.05  # the line search's last fraction of a Newton step
 _ROUND_OFF_STEP = 1e-10  # [m or rad] steps of the maximisation this small are at H's round-off floor
-_CONTRACTION = 0.05  # a chord iteration that shrinks the residual less than this refreshes the Hessians
+_CONTRACTION = 0.3  # a chord iteration that shrinks the residual less than this refreshes the Hessians
 
 
 @dataclass(frozen=True)
@@ -138,6 +139,27 @@ class _Flow:
             f"(zeta = {np.array2string(zeta[first], precision=4)}); lower the weights")
 
 
+def _newton_update(hessians: np.ndarray, steps: np.ndarray, residual: np.ndarray) -> np.ndarray | None:
+    """The Newton update of the implicit-Euler equations, or None where the matrix is singular."""
+    try:
+        update = _newton_matrix_solve(hessians, steps, residual)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    return update if np.all(np.isfinite(update)) else None
+
+
+def _secant_update(hessians: np.ndarray, step: np.ndarray, change: np.ndarray) -> np.ndarray:
+    """Powell-symmetric-Broyden update of each step's Hessian from a step and its gradient change."""
+    norm = np.einsum("kj,kj->k", step, step)
+    ok = norm > 0
+    norm = np.where(ok, norm, 1.0)[:, None, None]
+    miss = change - np.einsum("kij,kj->ki", hessians, step)
+    outer = miss[:, :, None] * step[:, None, :]
+    along = np.einsum("ki,ki->k", miss, step)[:, None, None] * step[:, :, None] * step[:, None, :] / norm
+    update = (outer + np.swapaxes(outer, 1, 2) - along) / norm
+    return hessians + np.where(ok[:, None, None], update, 0.0)
+
+
 def _newton_matrix_solve(hessians: np.ndarray, steps: np.ndarray, residual: np.ndarray) -> np.ndarray:
     """Solve the implicit-Euler Newton system (block lower-bidiagonal) for the update, (K, Nr).
 
@@ -190,7 +212,12 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
                 f"(zeta = {np.array2string(zeta[worst], precision=4)}, residual {norm:.3g} after {iterations} "
                 f"iterations on a grid of {len(rows)} steps): the flow runs into the border of the cost's "
                 "admissible set or of the reach; lower the weights")
-        update = _newton_matrix_solve(hessians, steps, residual)
+        update = _newton_update(hessians, steps, residual)
+        if update is None:  # singular with the reused Hessians: refresh them
+            hessians, fresh = flow.hessians(q, gradients), True
+            update = _newton_update(hessians, steps, residual)
+        if update is None:
+            raise _StepFailed(f"the implicit-Euler Newton matrix is singular on the grid of {len(rows)} steps")
         tangents = flow.robot.velocity_maps(q)[1]
         fraction = 1.0
         while True:
@@ -202,7 +229,10 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
                 break
             if not fresh:  # the reused Hessians may be what fails: refresh them first
                 hessians, fresh = flow.hessians(q, gradients), True
-                update = _newton_matrix_solve(hessians, steps, residual)
+                update = _newton_update(hessians, steps, residual)
+                if update is None:
+                    raise _StepFailed(f"the implicit-Euler Newton matrix is singular on the grid of {len(rows)} "
+                                      "steps")
                 continue
             fraction *= 0.5
         if not reached.all():
@@ -210,6 +240,7 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
         iterations += 1
         contraction = trial_norm / norm
         stalled = stalled + 1 if contraction > 0.9 else 0
+        hessians = _secant_update(hessians, trial - zeta, gradients_trial - gradients)
         zeta, q, values, gradients = trial, q_trial, values_trial, gradients_trial
         residual, norm = residual_of(zeta, gradients), trial_norm
         if contraction > _CONTRACTION and norm > tolerance:
