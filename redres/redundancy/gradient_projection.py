@@ -45,7 +45,7 @@ _ITERATIONS = 40  # Newton iterations per grid before giving up
 _STALLED = 4  # ... or after this many iterations in a row that barely reduce the residual
 _SMALLEST_STEP = 0.05  # the line search's last fraction of a Newton step
 _ROUND_OFF_STEP = 1e-10  # [m or rad] steps of the maximisation this small are at H's round-off floor
-_CONTRACTION = 0.3  # a chord iteration that shrinks the residual less than this refreshes the Hessians
+_CONTRACTION = 0.3  # an iteration that shrinks the residual less than this refreshes the Hessians
 
 
 @dataclass(frozen=True)
@@ -183,7 +183,7 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
 
     Args:
         zeta, q: Starting iterate of steps rows[1:], shapes (K, Nr), (K, nq).
-        hessians: Hessians to start the chord iterations with (K, Nr, Nr), or None.
+        hessians: Hessians to start the iterations with (K, Nr, Nr), or None.
         fresh_hessians: Return Hessians evaluated at the solution (to start a finer grid).
 
     Raises:
@@ -204,6 +204,16 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
         hessians = flow.hessians(q, gradients)
     norm = np.abs(residual).max()
     iterations, stalled = 0, 0
+
+    def refreshed_update() -> np.ndarray:
+        """The update with Hessians evaluated anew at the current iterate."""
+        nonlocal hessians, fresh
+        hessians, fresh = flow.hessians(q, gradients), True
+        update = _newton_update(hessians, steps, residual)
+        if update is None:
+            raise _StepFailed(f"the implicit-Euler Newton matrix is singular on the grid of {len(rows)} steps")
+        return update
+
     while norm > tolerance:
         if iterations == _ITERATIONS or stalled == _STALLED:
             worst = int(np.abs(residual).max(axis=1).argmax())
@@ -213,11 +223,8 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
                 f"iterations on a grid of {len(rows)} steps): the flow runs into the border of the cost's "
                 "admissible set or of the reach; lower the weights")
         update = _newton_update(hessians, steps, residual)
-        if update is None:  # singular with the reused Hessians: refresh them
-            hessians, fresh = flow.hessians(q, gradients), True
-            update = _newton_update(hessians, steps, residual)
-        if update is None:
-            raise _StepFailed(f"the implicit-Euler Newton matrix is singular on the grid of {len(rows)} steps")
+        if update is None:  # singular with the reused Hessians
+            update = refreshed_update()
         tangents = flow.robot.velocity_maps(q)[1]
         fraction = 1.0
         while True:
@@ -228,11 +235,7 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
             if trial_norm < norm or fraction < _SMALLEST_STEP:
                 break
             if not fresh:  # the reused Hessians may be what fails: refresh them first
-                hessians, fresh = flow.hessians(q, gradients), True
-                update = _newton_update(hessians, steps, residual)
-                if update is None:
-                    raise _StepFailed(f"the implicit-Euler Newton matrix is singular on the grid of {len(rows)} "
-                                      "steps")
+                update = refreshed_update()
                 continue
             fraction *= 0.5
         if not reached.all():
