@@ -123,11 +123,12 @@ def test_failed_save_leaves_nothing_behind(tmp_path, monkeypatch):
     assert target.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["plan.npz"]
 
 
-def test_unreachable_task_pose_names_the_time():
-    robot = load_variant("3RRR")
+@pytest.mark.parametrize("variant, far", [("3RRR", -0.3), ("3PRRR", -0.6)])
+def test_unreachable_task_pose_names_the_time(variant, far):
+    robot = load_variant(variant)
     time = np.arange(3) * 0.002
-    poses = np.array([[0.0, 0.0, 0.0], [0.0, -0.15, 0.0], [0.0, -0.3, 0.0]])
-    with pytest.raises(PoseUnreachable, match=r"t = 0\.00[24]0 s"):
+    poses = np.array([[0.0, 0.0, 0.0], [0.0, -0.15, 0.0], [0.0, far, 0.0]])
+    with pytest.raises(PoseUnreachable, match=r"t = 0\.00[24]0 s.*out of reach: loop"):
         plan(robot, Task("far", ("x", "y", "rz"), time, poses, 0.002))
 
 

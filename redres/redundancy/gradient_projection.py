@@ -304,6 +304,21 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
     return zeta[0], q[0]
 
 
+def _single_step_error(flow: _Flow, row: int, zeta: np.ndarray, q: np.ndarray, failure: RedresError) -> RedresError:
+    """The error for a single step that has no solution: the pose out of reach at the last zeta
+    (naming the time, the pose and the loop that stays open), else why the step failed."""
+    try:
+        flow.robot.inverse_kinematics(flow.poses[row], zeta, q_guess=q, mode=flow.mode)
+    except PoseUnreachable as error:
+        time = float(flow.times[row])
+        return PoseUnreachable(f"t = {time:.4f} s: {error} (with the redundant joints at "
+                               f"{np.array2string(zeta, precision=4)}, where the gradient projection got)",
+                               pose=flow.poses[row], time=time)
+    except RedresError as error:
+        return error
+    return failure if isinstance(failure, PoseUnreachable) else RedresError(str(failure))
+
+
 def _interpolate(times: np.ndarray, known: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Piecewise-linear interpolation of ``values`` (K, ...) given at ``known`` times, at ``times``."""
     flat = values.reshape(len(values), -1)
@@ -450,7 +465,7 @@ def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, to
                 failure = error
         else:
             if size == 1:
-                raise RedresError(str(failure)) from None
+                raise _single_step_error(flow, window[1], zeta_start, q_start, failure) from None
             size //= 2
             continue
         chunk = slice(done, done + size)
