@@ -87,12 +87,14 @@ def test_values_match_the_paper_formulas(variant):
 def test_a_batch_gives_what_each_configuration_gives(variant):
     robot = load_variant(variant)
     cost = build_cost(robot, {"jacobian_isotropy": 0.75, "link_distance": 75.0, "stroke_barrier": 0.025})
-    configurations = np.array([q for _, _, q in _cases(robot, 6, seed=3)])
+    # more than a few: the batch goes through the stacked kinematics, one configuration through Pinocchio
+    configurations = np.array([q for _, _, q in _cases(robot, 10, seed=3)])
     values, gradients = cost.evaluate(KinematicPoints(robot, configurations))
     for k, q in enumerate(configurations):
         value, gradient = _at(cost, robot, q)
-        assert values[k] == pytest.approx(value, rel=1e-12)
-        np.testing.assert_allclose(gradients[k], gradient, rtol=1e-10, atol=1e-12 * np.abs(gradient).max())
+        # two kinematics, so H1's round-off (it loses 2 log10(cond J) of 16 digits) shows
+        assert values[k] == pytest.approx(value, rel=1e-10)
+        np.testing.assert_allclose(gradients[k], gradient, rtol=1e-10, atol=1e-11 * np.abs(gradient).max())
 
 
 def test_barrier_is_minus_infinity_outside_the_stroke():

@@ -29,13 +29,6 @@ def _perpendicular_basis(axis: np.ndarray) -> np.ndarray:
     return np.column_stack([first, np.cross(axis, first)])
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product over the last axis (3-vectors), broadcasting; faster than np.cross on small arrays."""
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
-
 def _log3(rotation: np.ndarray) -> np.ndarray:
     """Rotation vectors [rad] of rotation matrices (..., 3, 3); accurate away from pi."""
     vee = 0.5 * np.stack([rotation[..., 2, 1] - rotation[..., 1, 2], rotation[..., 0, 2] - rotation[..., 2, 0],
@@ -114,7 +107,7 @@ class LoopConstraint:
             return translation[:, rows]
         parent, child = rotations[:, self.parent_slot], rotations[:, self.child_slot]
         if self.type == "revolute":
-            normal = cross(parent @ self.parent_axis, child @ self.child_axis)
+            normal = np.cross(parent @ self.parent_axis, child @ self.child_axis)
             rotation = np.einsum("nij,ni->nj", self._projection(rotations), normal)
         else:
             rotation = np.einsum("nij,nj->ni", parent, _log3(np.swapaxes(parent, -1, -2) @ child))
@@ -151,6 +144,6 @@ class LoopConstraint:
         if self.type == "revolute":  # the projection turns with the parent frame
             difference = (jacobians[:, self.child_slot] - jacobians[:, self.parent_slot])[:, None, 3:]
             omega = np.einsum("nij,ndj->ndi", jacobians[:, self.parent_slot, 3:], velocity)
-            turned = cross(omega[:, :, None, :], np.swapaxes(projection, -1, -2))
+            turned = np.cross(omega[:, :, None, :], np.swapaxes(projection, -1, -2))
             rotation = rotation + turned @ difference
         return np.concatenate([variation[:, :, :3], rotation], axis=2)[:, :, rows]

@@ -135,7 +135,7 @@ class RobotModel:
         self.loops = [LoopConstraint(spec, self.model, (1 + 2 * i, 2 + 2 * i))
                       for i, spec in enumerate(description.loops)]
         self._fast = False
-        self._cache: tuple[np.ndarray, FrameStates] | None = None  # the configurations evaluated last
+        self._cache: FrameStates | None = None  # the configurations evaluated last
         self._maps: tuple | None = None  # velocity maps at the states evaluated last
         self.joint_names = list(self.model.names)[1:]
         self._resolve_joints(description)
@@ -372,11 +372,10 @@ class RobotModel:
 
     def _states(self, q: np.ndarray) -> FrameStates:
         """Frame placements and Jacobians at configurations (N, nq); the last call's answer is reused."""
-        if self._cache is not None and self._cache[0].shape == q.shape and np.array_equal(self._cache[0], q):
-            return self._cache[1]
-        states = self._tree.evaluate(q)
-        self._cache = (np.array(q, dtype=float), states)
-        return states
+        if self._cache is not None and self._cache.q.shape == q.shape and np.array_equal(self._cache.q, q):
+            return self._cache
+        self._cache = self._tree.evaluate(q)  # its q is a copy of ours
+        return self._cache
 
     def _loop_terms(self, states: FrameStates, full: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Kept (or all) loop rows and their Jacobian, shapes (N, rows) and (N, rows, nv)."""
