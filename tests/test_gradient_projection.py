@@ -1,5 +1,6 @@
-"""Gradient projection: the reference tracks the task, solves implicit Euler, converges to the flow
-(against scipy's stiff ODE solver), climbs H, and starts at a maximum."""
+"""Gradient projection: the reference tracks the task, solves the BDF equations (checked by an
+independent polynomial fit), converges to the flow as asked (against scipy's stiff ODE solver),
+estimates its error honestly, climbs H, and starts at a maximum."""
 
 from __future__ import annotations
 
@@ -33,21 +34,35 @@ def _at(cost, robot, q):
     return values[0], gradients[0]
 
 
-def test_reference_tracks_the_task_and_solves_implicit_euler():
+def _bdf_misfit(times, zeta, gradients):
+    """|p'(t_k) - grad H_k| * (t_k - t_{k-1}) at each step k >= 1 of a grid, with p the polynomial of degree
+    min(4, k) through the step and the ones before it (numpy's polynomial fit, not redres' weights)."""
+    misfits = []
+    for k in range(1, len(times)):
+        order = min(4, k)
+        nodes = times[k - order: k + 1] - times[k]
+        fit = np.polynomial.polynomial.polyfit(nodes, zeta[k - order: k + 1], order)
+        misfits.append(np.abs(fit[1] - gradients[k]).max() * (times[k] - times[k - 1]))
+    return np.array(misfits)
+
+
+def test_reference_tracks_the_task_and_solves_the_bdf_equations():
     robot = load_variant("3PRRR")
     task = _task([[0.0, 0.0, 0.0], [0.03, -0.02, 0.15]], [0.2])
     cost = build_cost(robot, SI_WEIGHTS)
     reference = gradient_projection(robot, cost, task)
     assert reference.residual <= 1e-9
-    for k in range(task.stages + 1):
+    assert reference.knots[0] == 0 and reference.knots[-1] == task.stages
+    assert len(reference.knots) < task.stages  # a coarser grid than the task's does
+    for k in range(task.stages + 1):  # every sample, knot or interpolated, is a closed configuration
         q = reference.q[k]
         np.testing.assert_allclose(robot.pose(q), task.poses[k], atol=1e-10)
         assert np.abs(robot.loop_residual(q)).max() < 1e-10
         np.testing.assert_allclose(robot.redundant(q), reference.zeta[k], atol=1e-12)
-    for k in (1, 17, task.stages):  # one configuration at a time, independently of the batch
-        value, gradient = _at(cost, robot, reference.q[k])
-        np.testing.assert_allclose(reference.zeta[k] - reference.zeta[k - 1], task.dt * gradient, atol=1e-9)
-        assert value == pytest.approx(reference.cost[k], rel=1e-12)
+    knots = reference.knots
+    values, gradients = zip(*(_at(cost, robot, reference.q[k]) for k in knots))  # one at a time
+    np.testing.assert_allclose(values, reference.cost, rtol=1e-12)
+    assert _bdf_misfit(task.time[knots], reference.zeta[knots], np.array(gradients)).max() < 3e-9
 
 
 def _flow_solution(robot, cost, start, end, duration, zeta0, q0, times):
@@ -62,23 +77,36 @@ def _flow_solution(robot, cost, start, end, duration, zeta0, q0, times):
         return _at(cost, robot, last["q"])[1]
 
     solution = scipy.integrate.solve_ivp(right_side, (0.0, duration), zeta0, method="Radau", t_eval=times,
-                                         rtol=1e-8, atol=1e-11)
+                                         rtol=1e-11, atol=1e-13)
     assert solution.success
     return solution.y.T
 
 
-def test_reference_converges_to_the_flow_at_first_order():
+def test_reference_meets_the_asked_accuracy_against_the_flow():
+    """Local error estimates track the error against scipy's Radau, and a tighter accuracy gives a finer
+    grid and a closer reference; on a fast motion, the task's 2 ms samples bound it."""
     robot = load_variant("3PRRR")
     cost = build_cost(robot, SI_WEIGHTS)
-    start, end, duration = [0.0, 0.0, 0.0], [0.02, -0.015, 0.15], 0.06
-    errors = []
-    for dt in (0.004, 0.002):
-        task = _task([start, end], [duration], dt=dt)
-        reference = gradient_projection(robot, cost, task)
-        exact = _flow_solution(robot, cost, start, end, duration, reference.zeta[0], reference.q[0], task.time)
+    start, end = [0.0, 0.0, 0.0], [0.03, -0.02, 0.15]
+    task = _task([start, end], [0.4])
+    exact = None
+    errors, knots = [], []
+    for accuracy in (1e-5, 1e-7):
+        reference = gradient_projection(robot, cost, task, accuracy=accuracy)
+        if exact is None:
+            exact = _flow_solution(robot, cost, start, end, 0.4, reference.zeta[0], reference.q[0], task.time)
         errors.append(np.abs(reference.zeta - exact).max())
-    assert errors[1] < 2.5e-4  # [m]: a first-order method at 2 ms on a fast motion (1.8e-4 measured)
-    assert 1.6 < errors[0] / errors[1] < 2.4  # halving the step halves the error
+        knots.append(len(reference.knots))
+        assert reference.error <= accuracy
+        assert errors[-1] < 2.0 * accuracy  # [m]: 5.8e-6 and 4.6e-8 measured
+        assert errors[-1] > 0.2 * reference.error  # the estimate is not wildly pessimistic
+    assert knots[0] < knots[1] < task.stages
+    fast = _task([start, [0.02, -0.015, 0.15]], [0.06])  # 0.06 s: too fast for a coarse grid
+    reference = gradient_projection(robot, cost, fast, accuracy=1e-7)
+    exact = _flow_solution(robot, cost, start, [0.02, -0.015, 0.15], 0.06, reference.zeta[0], reference.q[0],
+                           fast.time)
+    np.testing.assert_array_equal(reference.knots, np.arange(fast.stages + 1))
+    assert np.abs(reference.zeta - exact).max() < 3.0 * reference.error  # 4.8e-6 against 4.4e-6 estimated
 
 
 def test_start_is_a_local_maximum_found_by_an_independent_optimiser(robot):
@@ -114,7 +142,7 @@ def test_task_of_another_robot_is_refused(robot):
         gradient_projection(robot, build_cost(robot, PAPER_WEIGHTS), task)
 
 
-def test_prrr_2rrr_pick_and_place_solves_implicit_euler_through_the_carriage_jump():
+def test_prrr_2rrr_pick_and_place_solves_bdf4_through_the_carriage_jump():
     """Table 2's weights drive PRRR+2RRR's carriage across its stroke in about 0.1 s near t = 1.7 s:
     the coarse grids cannot follow, the task's grid is marched window by window."""
     from redres.planning.pipeline import default_task
@@ -124,12 +152,15 @@ def test_prrr_2rrr_pick_and_place_solves_implicit_euler_through_the_carriage_jum
     cost = build_cost(robot, PAPER_WEIGHTS)
     reference = gradient_projection(robot, cost, task)
     assert reference.residual <= 1e-9
+    np.testing.assert_array_equal(reference.knots, np.arange(task.stages + 1))
     jump = np.flatnonzero((task.time > 1.5) & (task.time < 1.9))
     assert np.ptp(reference.zeta[jump]) > 0.2  # [m]: the carriage does cross its stroke here
-    for k in jump:  # one configuration at a time, independently of the batch
+    zeta = reference.zeta
+    for k in jump:  # one configuration at a time; BDF4's classical coefficients
         np.testing.assert_allclose(robot.pose(reference.q[k]), task.poses[k], atol=1e-10)
         gradient = _at(cost, robot, reference.q[k])[1]
-        np.testing.assert_allclose(reference.zeta[k] - reference.zeta[k - 1], task.dt * gradient, atol=1e-9)
+        derivative = (25 * zeta[k] - 48 * zeta[k - 1] + 36 * zeta[k - 2] - 16 * zeta[k - 3] + 3 * zeta[k - 4]) / 12
+        np.testing.assert_allclose(derivative, task.dt * gradient, atol=3e-9)
 
 
 def test_secant_update_is_symmetric_and_meets_the_secant_equation():

@@ -22,7 +22,8 @@ Example (SI units throughout)::
     velocity = 0.2              # [m/s]; default: the joints' URDF velocity limit
 
     [gradient_projection]
-    tolerance = 1e-9            # [m] largest implicit-Euler residual left per step
+    tolerance = 1e-9            # [m] largest BDF residual left per step (Newton's stop)
+    accuracy = 1e-6             # [m] largest estimated local error per integration step
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ class PlanningConfig:
         method: "ddp", "banded" or "qp" (see :func:`redres.smoothing.smooth`).
         limits: jerk, acceleration, velocity limits (None: unlimited; velocity None: from URDF).
         tolerance: Gradient-projection residual tolerance [m or rad].
+        accuracy: Gradient-projection local error per step [m or rad].
         source: File it came from.
     """
 
@@ -62,6 +64,7 @@ class PlanningConfig:
     method: str = "ddp"
     limits: dict[str, object] = field(default_factory=dict)
     tolerance: float = 1e-9
+    accuracy: float = 1e-6
     source: str | None = None
 
 
@@ -111,9 +114,10 @@ def load_config(path: str | Path) -> PlanningConfig:
         config.limits[key] = _number(value, f"{source}: [limits] {key}", allow_list=True)
     projection = data.get("gradient_projection", {})
     for key, value in projection.items():
-        if key != "tolerance":
-            raise ConfigError(f"{source}: [gradient_projection] unknown key {key!r}")
-        config.tolerance = float(_number(value, f"{source}: [gradient_projection] tolerance"))
-        if config.tolerance <= 0:
-            raise ConfigError(f"{source}: [gradient_projection] tolerance must be > 0")
+        if key not in ("tolerance", "accuracy"):
+            raise ConfigError(f"{source}: [gradient_projection] unknown key {key!r}; known: ['tolerance', 'accuracy']")
+        number = float(_number(value, f"{source}: [gradient_projection] {key}"))
+        if not number > 0:
+            raise ConfigError(f"{source}: [gradient_projection] {key} must be > 0")
+        setattr(config, key, number)
     return config

@@ -94,7 +94,7 @@ def plan(robot: RobotModel, task: Task | None = None, config: PlanningConfig | N
     start = time.perf_counter()
     if nr:
         cost = build_cost(robot, config.costs, config.cost_options)
-        reference = gradient_projection(robot, cost, task, tolerance=config.tolerance,
+        reference = gradient_projection(robot, cost, task, tolerance=config.tolerance, accuracy=config.accuracy,
                                         progress=report("gradient projection"))
         zeta_ref, q_reference = reference.zeta, reference.q
     else:

@@ -8,24 +8,34 @@ path.
 
 The flow is stiff (with the paper's weights in SI, H1 alone has rates of 300-2000 1/s,
 against the 1000 1/s at which an explicit 2 ms Euler step starts to overshoot), so it is
-integrated by implicit Euler, which is stable at any step and keeps the exact lag of a
-stiff component behind a moving maximum:
+integrated by backward differentiation (BDF, order up to 4, lower on the first steps):
+on a grid of times t_k,
 
-.. math:: R_k = \zeta_k - \zeta_{k-1} - h_k \nabla H(\zeta_k; X_k) = 0, \quad k = 1 \dots n.
+.. math:: R_k = \zeta_k + \sum_{j \ge 1} a_{kj} \zeta_{k-j} - h_k \nabla H(\zeta_k; X_k) = 0,
 
-All n equations are solved together, by Newton's method on the whole trajectory: the
-Jacobian is block lower-bidiagonal, :math:`I - h_k G_k` on the diagonal (G: the Hessian
-of H in zeta, by finite differences of the exact gradient) and :math:`-I` below, one
-banded LAPACK solve per iteration; every evaluation (inverse kinematics, H, its gradient)
-is one batched call over all steps. A coarse time grid is solved first; its solution and
-Hessians, interpolated, start the next finer grid. Between finite-difference refreshes
-(where an iteration stops contracting), each step's Hessian follows the iterates by a
-symmetric secant (Powell-symmetric-Broyden) update. Where a coarse step cannot follow
-the flow (it jumps, or has no solution), the task's grid is marched window by window.
+with the coefficients of the interpolating polynomial's derivative (so :math:`h_k = 1/w_{k0}`;
+for order 1, implicit Euler). BDF is stable on the whole negative real axis, where the
+eigenvalues of the symmetric Hessian of H lie near a maximum. All equations of a grid are
+solved together, by Newton's method on the whole trajectory: the Jacobian is block
+lower-banded, :math:`I - h_k G_k` on the diagonal (G: the Hessian of H in zeta, by finite
+differences of the exact gradient) and :math:`a_{kj} I` below, one banded LAPACK solve per
+iteration; every evaluation (inverse kinematics, H, its gradient) is one batched call over
+all steps. Between finite-difference refreshes (where an iteration stops contracting), each
+step's Hessian follows the iterates by a symmetric secant (Powell-symmetric-Broyden) update.
+
+The grid is a subset of the task's sample times. It starts coarse (32 ms at 2 ms samples);
+each step's local error is estimated from the distance between the solution and the
+polynomial extrapolation of the steps before (Milne's device, as in variable-order BDF
+codes), and the grid is refined until every estimate is below ``accuracy``. The solution is
+then interpolated on the task's samples (cubic Hermite, with :math:`\dot\zeta = \nabla H`)
+and each sample's configuration closed by the inverse kinematics. Where a coarse step cannot
+follow the flow (it jumps, or has no solution), the task's own grid is marched window by
+window.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -38,7 +48,8 @@ from ..exceptions import ConfigError, PoseUnreachable, RedresError
 from ..model.robot_model import RobotModel
 from ..tasks import Task
 
-_STRIDES = (16, 1)  # time grids, in task steps, from coarse to fine
+_COARSE_STRIDE = 16  # the first time grid, in task steps
+_ORDER = 4  # the largest BDF order
 _WINDOW = 64  # steps per window where the finest grid is marched window after window
 _HESSIAN_STEP = 1e-6  # [m or rad] finite-difference step of the Hessian
 _ITERATIONS = 40  # Newton iterations per grid before giving up
@@ -54,17 +65,21 @@ class ReferenceMotion:
 
     Attributes:
         zeta: Redundant joint values along the task [m or rad], shape (n+1, redundancy).
-        q: Configurations, shape (n+1, nq).
-        cost: H along the task, shape (n+1,).
-        iterations: Newton iterations on the task's own grid.
-        residual: Largest implicit-Euler residual left, max_k |R_k| [m or rad].
+        q: Closed configurations at them, shape (n+1, nq).
+        knots: The task steps of the integration grid, shape (K+1,), from 0 to n.
+        cost: H at the knots, shape (K+1,).
+        iterations: Newton iterations on the final grid.
+        residual: Largest BDF residual left at the knots, max_k |R_k| [m or rad].
+        error: Largest estimate of a step's local error [m or rad].
     """
 
     zeta: np.ndarray
     q: np.ndarray
+    knots: np.ndarray
     cost: np.ndarray
     iterations: int
     residual: float
+    error: float
 
 
 class _StepFailed(RedresError):
@@ -73,7 +88,7 @@ class _StepFailed(RedresError):
 
 @dataclass
 class _Grid:
-    """The implicit-Euler solution on the steps ``rows[1:]`` of a time grid (rows[0]: its fixed start)."""
+    """The BDF solution on the steps ``rows`` of a time grid (after its fixed history)."""
 
     rows: np.ndarray
     zeta: np.ndarray
@@ -83,6 +98,8 @@ class _Grid:
     hessians: np.ndarray
     iterations: int
     residual: float
+    errors: np.ndarray
+    """Local error estimate of each step [m or rad], shape (K,)."""
 
 
 class _Flow:
@@ -139,10 +156,72 @@ class _Flow:
             f"(zeta = {np.array2string(zeta[first], precision=4)}); lower the weights")
 
 
-def _newton_update(hessians: np.ndarray, steps: np.ndarray, residual: np.ndarray) -> np.ndarray | None:
-    """The Newton update of the implicit-Euler equations, or None where the matrix is singular."""
+def _lagrange_weights(nodes: np.ndarray, at: np.ndarray, derivative: bool) -> np.ndarray:
+    """Weights w (K, P) with p(at_k) = sum_j w_kj y_kj, or p'(at_k) if ``derivative``, where p is the
+    polynomial through the points (nodes_kj, y_kj), j < P."""
+    count, size = nodes.shape
+    spread = nodes[:, :, None] - nodes[:, None, :]
+    spread[:, np.arange(size), np.arange(size)] = 1.0
+    denominators = spread.prod(axis=2)  # prod_{m != j} (t_j - t_m)
+    gaps = at[:, None] - nodes
+    others = ~np.eye(size, dtype=bool)  # m != j
+    if not derivative:
+        return np.where(others[None], gaps[:, None, :], 1.0).prod(axis=2) / denominators
+    # d/dt prod_{m != j} (t - t_m) = sum_{l != j} prod_{m != j, l} (t - t_m)
+    kept = others[:, :, None] & others[:, None, :] & ~np.eye(size, dtype=bool)[None]  # [j, l, m]: m != j, l
+    products = np.where(kept[None], gaps[:, None, None, :], 1.0).prod(axis=3)
+    return np.where(others[None], products, 0.0).sum(axis=2) / denominators
+
+
+def _orders(count: int, history: int) -> np.ndarray:
+    """BDF order of each unknown step: ``_ORDER``, lower on the first steps of the task."""
+    return np.minimum(_ORDER, history + np.arange(count))
+
+
+def _bdf_coefficients(times: np.ndarray, history: int) -> tuple[np.ndarray, np.ndarray]:
+    """BDF coefficients on the grid ``times`` whose first ``history`` steps are known.
+
+    Returns:
+        a (K, _ORDER + 1) with a[:, 0] = 1 (a[k, j]: factor of zeta_{k-j}, zero beyond the
+        step's order) and the steps h_k = 1 / w_k0 [s] (K,), for the K unknown steps.
+    """
+    count = len(times) - history
+    orders = _orders(count, history)
+    coefficients, steps = np.zeros((count, _ORDER + 1)), np.empty(count)
+    for order in np.unique(orders):
+        rows = np.flatnonzero(orders == order)
+        at = history + rows
+        weights = _lagrange_weights(times[at[:, None] - np.arange(order + 1)], times[at], derivative=True)
+        steps[rows] = 1.0 / weights[:, 0]
+        coefficients[rows, : order + 1] = weights * steps[rows, None]
+    return coefficients, steps
+
+
+def _error_estimates(times: np.ndarray, zeta: np.ndarray, history: int) -> np.ndarray:
+    """Local error estimates |zeta_k - P_k(t_k)| / (p + 1) of the unknown steps [m or rad], (K,).
+
+    P_k extrapolates the p + 1 steps before k (p: the step's order, lower where fewer precede).
+    """
+    count = len(times) - history
+    orders = np.minimum(_orders(count, history), history + np.arange(count) - 1)
+    estimates = np.zeros(count)
+    for order in np.unique(orders):
+        if order < 0:
+            continue
+        rows = np.flatnonzero(orders == order)
+        at = history + rows
+        before = at[:, None] - 1 - np.arange(order + 1)
+        weights = _lagrange_weights(times[before], times[at], derivative=False)
+        predicted = np.einsum("kj,kjr->kr", weights, zeta[before])
+        estimates[rows] = np.abs(zeta[at] - predicted).max(axis=1) / (order + 1)
+    return estimates
+
+
+def _newton_update(hessians: np.ndarray, steps: np.ndarray, coefficients: np.ndarray,
+                   residual: np.ndarray) -> np.ndarray | None:
+    """The Newton update of the BDF equations, or None where the matrix is singular."""
     try:
-        update = _newton_matrix_solve(hessians, steps, residual)
+        update = _newton_matrix_solve(hessians, steps, coefficients, residual)
     except (np.linalg.LinAlgError, ValueError):
         return None
     return update if np.all(np.isfinite(update)) else None
@@ -160,43 +239,52 @@ def _secant_update(hessians: np.ndarray, step: np.ndarray, change: np.ndarray) -
     return hessians + np.where(ok[:, None, None], update, 0.0)
 
 
-def _newton_matrix_solve(hessians: np.ndarray, steps: np.ndarray, residual: np.ndarray) -> np.ndarray:
-    """Solve the implicit-Euler Newton system (block lower-bidiagonal) for the update, (K, Nr).
+def _newton_matrix_solve(hessians: np.ndarray, steps: np.ndarray, coefficients: np.ndarray,
+                         residual: np.ndarray) -> np.ndarray:
+    """Solve the BDF Newton system (block lower-banded) for the update, (K, Nr).
 
-    Row k: (I - h_k G_k) d_k - d_{k-1} = -R_k, with d_0 = 0; one banded LAPACK solve.
+    Row k: (I - h_k G_k) d_k + sum_{j>=1} a_kj d_{k-j} = -R_k (d of known steps: 0); one
+    banded LAPACK solve.
     """
     count, nr = residual.shape
     size = count * nr
-    upper, lower = nr - 1, nr
+    depth = max(int(np.flatnonzero(coefficients.any(axis=0)).max()), 1)
+    upper, lower = nr - 1, depth * nr
     banded = np.zeros((upper + lower + 1, size))
     diagonal = np.eye(nr) - steps[:, None, None] * hessians
     a, b = np.meshgrid(np.arange(nr), np.arange(nr), indexing="ij")  # diagonal block entries (a, b)
     columns = (np.arange(count)[:, None, None] * nr + b).reshape(-1)
     banded[(upper + a - b)[None].repeat(count, 0).reshape(-1), columns] = diagonal.reshape(-1)
-    banded[upper + nr, : size - nr] = -1.0  # -I below the diagonal blocks
+    for j in range(1, min(depth, count - 1) + 1):  # a_kj I, j blocks below the diagonal
+        banded[upper + j * nr, : size - j * nr] = np.repeat(coefficients[j:, j], nr)
     return scipy.linalg.solve_banded((lower, upper), banded, -residual.reshape(-1)).reshape(count, nr)
 
 
-def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta: np.ndarray, q: np.ndarray,
-                    hessians: np.ndarray | None, tolerance: float, fresh_hessians: bool) -> _Grid:
-    """Solve the implicit-Euler equations on the poses ``rows`` by Newton (rows[0]: the fixed start).
+def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndarray, q: np.ndarray,
+               hessians: np.ndarray | None, tolerance: float, fresh_hessians: bool) -> _Grid:
+    """Solve the BDF equations on the poses ``rows`` by Newton; the first ``len(history)`` are known.
 
     Args:
-        zeta, q: Starting iterate of steps rows[1:], shapes (K, Nr), (K, nq).
+        history: zeta at the known first rows, shape (m, Nr), m >= 1.
+        zeta, q: Starting iterate of the unknown steps, shapes (K, Nr), (K, nq).
         hessians: Hessians to start the iterations with (K, Nr, Nr), or None.
         fresh_hessians: Return Hessians evaluated at the solution (to start a finer grid).
 
     Raises:
         _StepFailed: No convergence, or a step out of reach or of H's admissible set.
     """
-    steps = np.diff(flow.times[rows])
-    unknown = rows[1:]
+    known = len(history)
+    times = flow.times[rows]
+    coefficients, steps = _bdf_coefficients(times, known)
+    unknown = rows[known:]
+    count = len(unknown)
+    index = np.maximum(known + np.arange(count)[:, None] - np.arange(_ORDER + 1), 0)
     q, reached, values, gradients = flow.solve(zeta, q, unknown)
     if not reached.all():
         raise flow.fail(unknown, reached, zeta)
 
     def residual_of(z: np.ndarray, g: np.ndarray) -> np.ndarray:
-        return z - np.vstack([zeta_start, z[:-1]]) - steps[:, None] * g
+        return np.einsum("kj,kjr->kr", coefficients, np.vstack([history, z])[index]) - steps[:, None] * g
 
     residual = residual_of(zeta, gradients)
     fresh = hessians is None
@@ -209,20 +297,20 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
         """The update with Hessians evaluated anew at the current iterate."""
         nonlocal hessians, fresh
         hessians, fresh = flow.hessians(q, gradients), True
-        update = _newton_update(hessians, steps, residual)
+        update = _newton_update(hessians, steps, coefficients, residual)
         if update is None:
-            raise _StepFailed(f"the implicit-Euler Newton matrix is singular on the grid of {len(rows)} steps")
+            raise _StepFailed(f"the BDF Newton matrix is singular on the grid of {count} steps")
         return update
 
     while norm > tolerance:
         if iterations == _ITERATIONS or stalled == _STALLED:
             worst = int(np.abs(residual).max(axis=1).argmax())
             raise _StepFailed(
-                f"gradient projection found no implicit-Euler step at t = {flow.times[unknown[worst]]:.4f} s "
+                f"gradient projection found no BDF step at t = {flow.times[unknown[worst]]:.4f} s "
                 f"(zeta = {np.array2string(zeta[worst], precision=4)}, residual {norm:.3g} after {iterations} "
-                f"iterations on a grid of {len(rows)} steps): the flow runs into the border of the cost's "
+                f"iterations on a grid of {count} steps): the flow runs into the border of the cost's "
                 "admissible set or of the reach; lower the weights")
-        update = _newton_update(hessians, steps, residual)
+        update = _newton_update(hessians, steps, coefficients, residual)
         if update is None:  # singular with the reused Hessians
             update = refreshed_update()
         tangents = flow.robot.velocity_maps(q)[1]
@@ -252,7 +340,8 @@ def _implicit_euler(flow: _Flow, rows: np.ndarray, zeta_start: np.ndarray, zeta:
             fresh = False
     if fresh_hessians and not fresh:
         hessians = flow.hessians(q, gradients)
-    return _Grid(rows, zeta, q, values, gradients, hessians, iterations, float(norm))
+    errors = _error_estimates(times, np.vstack([history, zeta]), known)
+    return _Grid(unknown, zeta, q, values, gradients, hessians, iterations, float(norm), errors)
 
 
 def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.ndarray, q_guess: np.ndarray,
@@ -336,9 +425,9 @@ def _hermite(times: np.ndarray, known: np.ndarray, values: np.ndarray, slopes: n
 
 
 def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: np.ndarray | None = None,
-                        maximize_start: bool = True, tolerance: float = 1e-9,
+                        maximize_start: bool = True, tolerance: float = 1e-9, accuracy: float = 1e-6,
                         progress: Callable[[int, int], None] | None = None) -> ReferenceMotion:
-    """Integrate zeta' = grad H along the task (implicit Euler on the task's grid).
+    """Integrate zeta' = grad H along the task (BDF on a grid refined to ``accuracy``).
 
     Args:
         robot: The robot; its task coordinates must match the task's.
@@ -346,8 +435,10 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
         task: The end-effector trajectory.
         zeta_start: Start of the redundant joints (default: their home values).
         maximize_start: First climb to a local maximum of H at the first pose (default).
-        tolerance: Largest implicit-Euler residual left [m or rad].
-        progress: Called with (grid, grids) as the time grids are solved.
+        tolerance: Largest BDF residual left per step [m or rad].
+        accuracy: Largest estimated local error per step of the integration grid [m or rad];
+            the task's own grid is the finest (its estimates are in ``error`` of the result).
+        progress: Called with (grids solved, grids expected) as the time grids are solved.
 
     Raises:
         ConfigError: The task's coordinates are not the robot's, or a bad tolerance.
@@ -357,8 +448,9 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
     if tuple(task.coordinates) != tuple(robot.task_coordinates):
         raise ConfigError(f"task {task.name!r} has coordinates {list(task.coordinates)} but robot "
                           f"{robot.name!r} has {robot.task_coordinates}")
-    if not tolerance > 0 or not np.isfinite(tolerance):
-        raise ConfigError(f"tolerance must be finite and > 0, got {tolerance}")
+    for name, value in (("tolerance", tolerance), ("accuracy", accuracy)):
+        if not value > 0 or not np.isfinite(value):
+            raise ConfigError(f"{name} must be finite and > 0, got {value}")
     mode = robot.home_mode
     flow = _Flow(robot, cost, task.poses, task.time, mode)
     zeta0 = robot.redundant(robot.q_home) if zeta_start is None else np.asarray(zeta_start, dtype=float)
@@ -370,35 +462,69 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
     if maximize_start:
         zeta0, q0 = maximize_at_pose(robot, cost, task.poses[0], zeta0, q0, mode)
     value0, gradient0 = cost.evaluate(KinematicPoints(robot, q0))
-    start = _Grid(np.zeros(1, dtype=int), zeta0[None], q0[None], value0, gradient0, np.zeros((1, 0, 0)), 0, 0.0)
+    start = _Grid(np.zeros(1, dtype=int), zeta0[None], q0[None], value0, gradient0, np.zeros((1, 0, 0)), 0, 0.0,
+                  np.zeros(1))
     n = task.stages
-    grids = [np.unique(np.append(np.arange(0, n + 1, stride), n)) for stride in _STRIDES if stride < n] + \
-        [np.arange(n + 1)]
-    grids = [g for i, g in enumerate(grids) if i == len(grids) - 1 or len(g) < len(grids[i + 1])]
-    solved: _Grid | None = None  # the finest grid solved so far
-    failed = False
-    for level, rows in enumerate(grids):
-        finest = level == len(grids) - 1
-        if finest and failed:  # a coarse step jumped where the flow does not: march the task's grid
-            solved = _march(flow, rows, start, solved, tolerance)
-        else:
-            try:
-                zeta, q, hessians = _start_on(flow, rows, start, solved)
-                solved = _implicit_euler(flow, rows, zeta0, zeta, q, hessians, tolerance, fresh_hessians=not finest)
-            except _StepFailed:
-                failed = True
-                if finest:
-                    solved = _march(flow, rows, start, solved, tolerance)
+    rows = np.unique(np.append(np.arange(min(_COARSE_STRIDE, n), n + 1, _COARSE_STRIDE), n))
+    solved: _Grid | None = None
+    for level in itertools.count(1):
+        try:
+            zeta, q, hessians = _start_on(flow, rows, start, solved)
+            solved = _solve_bdf(flow, np.append(0, rows), zeta0[None], zeta, q, hessians, tolerance,
+                                fresh_hessians=False)
+        except _StepFailed:
+            rows = np.arange(1, n + 1)
+            solved = _march(flow, np.arange(n + 1), start, solved, tolerance)
+        lengths = np.diff(np.append(0, rows))
+        coarse = (solved.errors > accuracy) & (lengths > 1)  # steps to halve
         if progress is not None:
-            progress(level + 1, len(grids))
-    return ReferenceMotion(zeta=np.vstack([zeta0, solved.zeta]), q=np.vstack([q0, solved.q]),
-                           cost=np.concatenate([value0, solved.values]), iterations=solved.iterations,
-                           residual=solved.residual)
+            progress(level, level + int(coarse.any()))
+        if not coarse.any():
+            break
+        rows = np.union1d(rows, rows[coarse] - lengths[coarse] // 2)
+    knots = np.append(0, rows)
+    zeta, q = _on_task_grid(flow, start, solved) if len(rows) < n else (
+        np.vstack([zeta0, solved.zeta]), np.vstack([q0, solved.q]))
+    return ReferenceMotion(zeta=zeta, q=q, knots=knots, cost=np.concatenate([value0, solved.values]),
+                           iterations=solved.iterations, residual=solved.residual, error=float(solved.errors.max()))
+
+
+def _with_start(start: _Grid, solved: _Grid) -> tuple[np.ndarray, ...]:
+    """Rows, zeta, q and gradients of a solved grid with its start prepended."""
+    return (np.concatenate([start.rows, solved.rows]), np.vstack([start.zeta, solved.zeta]),
+            np.vstack([start.q, solved.q]), np.vstack([start.gradients, solved.gradients]))
+
+
+def _hermite_configurations(flow: _Flow, times: np.ndarray, rows: np.ndarray, q: np.ndarray,
+                            gradients: np.ndarray) -> np.ndarray:
+    """Configurations at ``times`` by cubic Hermite interpolation between the solved ``rows``, with
+    q' = dq/dX X' + dq/dzeta zeta' (zeta' = grad H); the nearest solved one where nq != nv."""
+    robot, known_times = flow.robot, flow.times[rows]
+    if robot.model.nq != robot.model.nv:
+        nearest = np.clip(np.searchsorted(known_times, times), 0, len(rows) - 1)
+        return q[nearest]
+    pose_maps, redundant_maps = robot.velocity_maps(q)
+    velocity = pose_maps @ flow.rates[rows][:, :, None] + redundant_maps @ gradients[:, :, None]
+    return _hermite(times, known_times, q, velocity[:, :, 0])
+
+
+def _on_task_grid(flow: _Flow, start: _Grid, solved: _Grid) -> tuple[np.ndarray, np.ndarray]:
+    """zeta and closed q at every task sample, from a coarser grid's solution (cubic Hermite with
+    zeta' = grad H, then the inverse kinematics)."""
+    rows, zetas, configurations, slopes = _with_start(start, solved)
+    times = flow.times
+    zeta = _hermite(times, times[rows], zetas, slopes)
+    guess = _hermite_configurations(flow, times, rows, configurations, slopes)
+    q = flow.robot.inverse_kinematics_path(flow.poses, zeta, q_start=start.q[0], mode=flow.mode, times=times,
+                                           q_guess=guess)
+    q[rows] = configurations  # the solved knots as they are
+    zeta[rows] = zetas
+    return zeta, q
 
 
 def _start_on(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """A starting iterate on the steps rows[1:]: the coarser solution interpolated, else the start all along.
+    """A starting iterate on the steps ``rows``: a coarser solution interpolated, else the start all along.
 
     The interpolation is cubic Hermite with the flow's own derivatives: zeta' = grad H and
     q' = dq/dX X' + dq/dzeta zeta'.
@@ -410,68 +536,67 @@ def _start_on(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None
     Returns:
         zeta (K, Nr), q (K, nq) and Hessians (K, Nr, Nr) or None.
     """
-    robot, times = flow.robot, flow.times[rows[1:]]
+    times = flow.times[rows]
     if solved is None:
-        zeta = np.broadcast_to(start.zeta[0], (len(rows) - 1, start.zeta.shape[1])).copy()
+        zeta = np.broadcast_to(start.zeta[0], (len(rows), start.zeta.shape[1])).copy()
         try:
-            q = robot.inverse_kinematics_path(flow.poses[rows[1:]], zeta, q_start=start.q[0], mode=flow.mode,
-                                              times=times)
+            q = flow.robot.inverse_kinematics_path(flow.poses[rows], zeta, q_start=start.q[0], mode=flow.mode,
+                                                   times=times)
         except RedresError as error:
             raise _StepFailed(str(error)) from None
         return zeta, q, None
-    known_times = flow.times[solved.rows]
-    zetas, slopes = np.vstack([start.zeta, solved.zeta]), np.vstack([start.gradients, solved.gradients])
-    zeta = _hermite(times, known_times, zetas, slopes)
-    configurations = np.vstack([start.q, solved.q])
-    if robot.model.nq == robot.model.nv:
-        pose_maps, redundant_maps = robot.velocity_maps(configurations)
-        velocity = pose_maps @ flow.rates[solved.rows][:, :, None] + redundant_maps @ slopes[:, :, None]
-        q = _hermite(times, known_times, configurations, velocity[:, :, 0])
-    else:
-        q = configurations[np.searchsorted(solved.rows, rows[1:])]
-    return zeta, q, _interpolate(times, known_times[1:], solved.hessians)
+    known, zetas, configurations, slopes = _with_start(start, solved)
+    zeta = _hermite(times, flow.times[known], zetas, slopes)
+    q = _hermite_configurations(flow, times, known, configurations, slopes)
+    return zeta, q, _interpolate(times, flow.times[solved.rows], solved.hessians)
 
 
 def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, tolerance: float) -> _Grid:
-    """Solve a grid window after window, each from the end of the one before (halving a window that fails).
+    """Solve a grid window after window, each after the steps before (halving a window that fails).
 
     Slower than one Newton over the whole grid, but it follows the flow where a coarser
     grid's solution is no guide (a step of the coarse grid jumped where the flow does not).
 
+    Args:
+        rows: The grid, from the start's row 0.
+
     Raises:
         RedresError: A single step has no solution (names its time).
     """
-    count, zeta0, q0 = len(rows) - 1, start.zeta[0], start.q[0]
-    zeta_all, q_all = np.empty((count, len(zeta0))), np.empty((count, len(q0)))
-    values, gradients = np.empty(count), np.empty((count, len(zeta0)))
-    hessians = np.empty((count, len(zeta0), len(zeta0)))
-    guide = None if solved is None else _start_on(flow, rows, start, solved)[0]
-    done, size, zeta_start, q_start = 0, _WINDOW, zeta0, q0
+    count, nr = len(rows) - 1, start.zeta.shape[1]
+    zeta_all, q_all = np.vstack([start.zeta, np.empty((count, nr))]), np.vstack([start.q, np.empty((count, start.q.shape[1]))])
+    values, gradients = np.empty(count), np.empty((count, nr))
+    hessians, errors = np.empty((count, nr, nr)), np.empty(count)
+    guide = None if solved is None else _start_on(flow, rows[1:], start, solved)[0]
+    done, size = 0, _WINDOW
     iterations, residual = 0, 0.0
     while done < count:
         size = min(size, count - done)
-        window = rows[done: done + size + 1]
+        known = min(_ORDER, done + 1)  # the BDF history: the steps before the window
+        window = rows[done + 1 - known: done + size + 1]
+        zeta_start, q_start = zeta_all[done], q_all[done]
         for guided in ((True, False) if guide is not None else (False,)):
             # the coarser solution, moved to start where this window starts; else zeta held still
-            guess = (guide[done: done + size] - (guide[done - 1] if done else zeta0) + zeta_start if guided
-                     else np.broadcast_to(zeta_start, (size, len(zeta0))).copy())
+            guess = (guide[done: done + size] - (guide[done - 1] if done else start.zeta[0]) + zeta_start
+                     if guided else np.broadcast_to(zeta_start, (size, nr)).copy())
             try:
-                q_guess = flow.robot.inverse_kinematics_path(flow.poses[window[1:]], guess, q_start=q_start,
-                                                             mode=flow.mode, times=flow.times[window[1:]])
-                part = _implicit_euler(flow, window, zeta_start, guess, q_guess, None, tolerance,
-                                       fresh_hessians=False)
+                q_guess = flow.robot.inverse_kinematics_path(flow.poses[window[known:]], guess, q_start=q_start,
+                                                             mode=flow.mode, times=flow.times[window[known:]])
+                part = _solve_bdf(flow, window, zeta_all[done + 1 - known: done + 1], guess, q_guess, None,
+                                  tolerance, fresh_hessians=False)
                 break
             except RedresError as error:  # _StepFailed, or the start of the window out of reach
                 failure = error
         else:
             if size == 1:
-                raise _single_step_error(flow, window[1], zeta_start, q_start, failure) from None
+                raise _single_step_error(flow, window[-1], zeta_start, q_start, failure) from None
             size //= 2
             continue
         chunk = slice(done, done + size)
-        zeta_all[chunk], q_all[chunk], values[chunk] = part.zeta, part.q, part.values
-        gradients[chunk], hessians[chunk] = part.gradients, part.hessians
+        zeta_all[1 + done: 1 + done + size], q_all[1 + done: 1 + done + size] = part.zeta, part.q
+        values[chunk], gradients[chunk], hessians[chunk], errors[chunk] = (part.values, part.gradients,
+                                                                         part.hessians, part.errors)
         iterations, residual = iterations + part.iterations, max(residual, part.residual)
-        done, zeta_start, q_start = done + size, part.zeta[-1], part.q[-1]
+        done += size
         size = min(2 * size, _WINDOW)
-    return _Grid(rows, zeta_all, q_all, values, gradients, hessians, iterations, residual)
+    return _Grid(rows[1:], zeta_all[1:], q_all[1:], values, gradients, hessians, iterations, residual, errors)
