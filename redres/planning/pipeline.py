@@ -96,9 +96,9 @@ def plan(robot: RobotModel, task: Task | None = None, config: PlanningConfig | N
         cost = build_cost(robot, config.costs, config.cost_options)
         reference = gradient_projection(robot, cost, task, tolerance=config.tolerance, accuracy=config.accuracy,
                                         progress=report("gradient projection"))
-        zeta_ref, q_reference = reference.zeta, reference.q
+        zeta_ref = reference.zeta
     else:
-        zeta_ref, q_reference = np.zeros((n + 1, 0)), None
+        zeta_ref, reference = np.zeros((n + 1, 0)), None
     timing["gradient_projection"] = time.perf_counter() - start
 
     start = time.perf_counter()
@@ -116,10 +116,9 @@ def plan(robot: RobotModel, task: Task | None = None, config: PlanningConfig | N
     timing["smoothing"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    if q_reference is not None:  # start each step from the reference, moved along dq/dzeta
-        tangents = robot.velocity_maps(q_reference)[1]
-        guess = robot.integrate(q_reference, np.einsum("kvj,kj->kv", tangents, zeta - zeta_ref))
-        path = robot.inverse_kinematics_path(task.poses, zeta, times=task.time, q_guess=guess)
+    if reference is not None:  # start each step from the reference, moved along dq/dzeta
+        path = robot.inverse_kinematics_path(task.poses, zeta, times=task.time,
+                                             q_guess=reference.configuration_guesses(zeta))
     else:
         path = robot.inverse_kinematics_path(task.poses, zeta, times=task.time)
     residual = float(np.abs(robot.loop_residual(path)).max(initial=0.0))

@@ -38,6 +38,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg
@@ -50,36 +51,15 @@ from ..tasks import Task
 
 _COARSE_STRIDE = 16  # the first time grid, in task steps
 _ORDER = 4  # the largest BDF order
+_MOST_PIECES = 4  # a step of the grid is split in at most this many (step ratios stay <= 4)
 _WINDOW = 64  # steps per window where the finest grid is marched window after window
 _HESSIAN_STEP = 1e-6  # [m or rad] finite-difference step of the Hessian
 _ITERATIONS = 40  # Newton iterations per grid before giving up
 _STALLED = 4  # ... or after this many iterations in a row that barely reduce the residual
 _SMALLEST_STEP = 0.05  # the line search's last fraction of a Newton step
 _ROUND_OFF_STEP = 1e-10  # [m or rad] steps of the maximisation this small are at H's round-off floor
+_ROUND_OFF_GAIN = 1e-12  # ... and so are steps that promise a relative gain of H this small
 _CONTRACTION = 0.3  # an iteration that shrinks the residual less than this refreshes the Hessians
-
-
-@dataclass(frozen=True)
-class ReferenceMotion:
-    """Output of the gradient projection.
-
-    Attributes:
-        zeta: Redundant joint values along the task [m or rad], shape (n+1, redundancy).
-        q: Closed configurations at them, shape (n+1, nq).
-        knots: The task steps of the integration grid, shape (K+1,), from 0 to n.
-        cost: H at the knots, shape (K+1,).
-        iterations: Newton iterations on the final grid.
-        residual: Largest BDF residual left at the knots, max_k |R_k| [m or rad].
-        error: Largest estimate of a step's local error [m or rad].
-    """
-
-    zeta: np.ndarray
-    q: np.ndarray
-    knots: np.ndarray
-    cost: np.ndarray
-    iterations: int
-    residual: float
-    error: float
 
 
 class _StepFailed(RedresError):
@@ -154,6 +134,53 @@ class _Flow:
         return _StepFailed(
             f"gradient projection left the admissible set of the cost or the reach at t = {time:.4f} s "
             f"(zeta = {np.array2string(zeta[first], precision=4)}); lower the weights")
+
+
+class ReferenceMotion:
+    """Output of the gradient projection.
+
+    Attributes:
+        zeta: Redundant joint values at every task sample [m or rad], shape (n+1, redundancy).
+        knots: The task samples of the integration grid, shape (K+1,), from 0 to n.
+        q_knots: Closed configurations at the knots, shape (K+1, nq).
+        cost: H at the knots, shape (K+1,).
+        iterations: Newton iterations on the final grid.
+        residual: Largest BDF residual left at the knots, max_k |R_k| [m or rad].
+        error: Largest estimate of a step's local error [m or rad].
+    """
+
+    def __init__(self, flow: _Flow, zeta: np.ndarray, knots: np.ndarray, q_knots: np.ndarray, slopes: np.ndarray,
+                 cost: np.ndarray, iterations: int, residual: float, error: float):
+        self._flow, self._slopes = flow, slopes
+        self.zeta, self.knots, self.q_knots, self.cost = zeta, knots, q_knots, cost
+        self.iterations, self.residual, self.error = iterations, residual, error
+
+    @cached_property
+    def q(self) -> np.ndarray:
+        """Closed configurations at every task sample, shape (n+1, nq) (inverse kinematics on first use)."""
+        flow = self._flow
+        if len(self.knots) == len(flow.times):
+            return self.q_knots
+        q = flow.robot.inverse_kinematics_path(flow.poses, self.zeta, q_start=self.q_knots[0], mode=flow.mode,
+                                               times=flow.times, q_guess=self.configuration_guesses(self.zeta))
+        q[self.knots] = self.q_knots
+        return q
+
+    def configuration_guesses(self, zeta: np.ndarray) -> np.ndarray:
+        """Starts for the inverse kinematics at redundant values ``zeta`` (n+1, Nr) of every task sample.
+
+        The knots' configurations, interpolated by cubic Hermite (q' = dq/dX X' + dq/dzeta zeta'),
+        and moved by dq/dzeta (zeta - self.zeta), with dq/dzeta interpolated linearly; off by
+        O(|zeta - self.zeta|^2) and the interpolation error.
+        """
+        flow, knots = self._flow, self.knots
+        tangents = flow.robot.velocity_maps(self.q_knots)[1]
+        if len(knots) == len(flow.times):
+            base = self.q_knots
+        else:
+            base = _hermite_configurations(flow, flow.times, knots, self.q_knots, self._slopes)
+            tangents = _interpolate(flow.times, flow.times[knots], tangents)
+        return flow.robot.integrate(base, np.einsum("kvj,kj->kv", tangents, np.asarray(zeta) - self.zeta))
 
 
 def _lagrange_weights(nodes: np.ndarray, at: np.ndarray, derivative: bool) -> np.ndarray:
@@ -351,8 +378,8 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
 
     Damped Newton (Levenberg-Marquardt) on the exact gradient with finite-difference
     Hessians, each step accepted only if H does not decrease, inside the redundant joints'
-    limits; it stops at ``tolerance`` on the gradient or when a step is below 1e-10 (m or
-    rad), where the finite-difference Hessian meets H's round-off.
+    limits; it stops at ``tolerance`` on the gradient, or at H's round-off: a step below
+    1e-10 (m or rad), or a refused step that promised a relative gain below 1e-12.
 
     Returns:
         The redundant values and the configuration there.
@@ -384,6 +411,8 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
             q_trial, reached, value_trial, gradient_trial = flow.solve(trial, guess)
             if reached[0] and value_trial[0] >= value[0]:
                 improved = True
+                break
+            if gradient[0] @ step <= _ROUND_OFF_GAIN * abs(value[0]):  # the gain is below H's round-off
                 break
             damping *= 10.0
         if not improved:
@@ -476,17 +505,28 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
             rows = np.arange(1, n + 1)
             solved = _march(flow, np.arange(n + 1), start, solved, tolerance)
         lengths = np.diff(np.append(0, rows))
-        coarse = (solved.errors > accuracy) & (lengths > 1)  # steps to halve
+        coarse = (solved.errors > accuracy) & (lengths > 1)  # steps to split
         if progress is not None:
             progress(level, level + int(coarse.any()))
         if not coarse.any():
             break
-        rows = np.union1d(rows, rows[coarse] - lengths[coarse] // 2)
-    knots = np.append(0, rows)
-    zeta, q = _on_task_grid(flow, start, solved) if len(rows) < n else (
-        np.vstack([zeta0, solved.zeta]), np.vstack([q0, solved.q]))
-    return ReferenceMotion(zeta=zeta, q=q, knots=knots, cost=np.concatenate([value0, solved.values]),
-                           iterations=solved.iterations, residual=solved.residual, error=float(solved.errors.max()))
+        rows = _split(rows, lengths, coarse, solved.errors / accuracy)
+    knots, zetas, configurations, slopes = _with_start(start, solved)
+    zeta = zetas if len(knots) == n + 1 else _hermite(task.time, task.time[knots], zetas, slopes)
+    return ReferenceMotion(flow, zeta, knots, configurations, slopes, np.concatenate([value0, solved.values]),
+                           solved.iterations, solved.residual, float(solved.errors.max()))
+
+
+def _split(rows: np.ndarray, lengths: np.ndarray, coarse: np.ndarray, excess: np.ndarray) -> np.ndarray:
+    """The grid ``rows`` with each ``coarse`` step split in the pieces that bring its error (``excess``
+    times the accuracy, of order p + 1 in the step) below the accuracy: 2 to _MOST_PIECES of them."""
+    orders = _orders(len(rows), 1)
+    pieces = np.ceil(1.2 * excess[coarse] ** (1.0 / (orders[coarse] + 1)))
+    pieces = np.minimum(np.clip(pieces, 2, _MOST_PIECES), lengths[coarse]).astype(int)
+    ends, sizes = rows[coarse], lengths[coarse]
+    inner = [end - size + np.round(size * np.arange(1, count) / count).astype(int)
+             for end, size, count in zip(ends, sizes, pieces)]
+    return np.union1d(rows, np.concatenate(inner))
 
 
 def _with_start(start: _Grid, solved: _Grid) -> tuple[np.ndarray, ...]:
@@ -506,20 +546,6 @@ def _hermite_configurations(flow: _Flow, times: np.ndarray, rows: np.ndarray, q:
     pose_maps, redundant_maps = robot.velocity_maps(q)
     velocity = pose_maps @ flow.rates[rows][:, :, None] + redundant_maps @ gradients[:, :, None]
     return _hermite(times, known_times, q, velocity[:, :, 0])
-
-
-def _on_task_grid(flow: _Flow, start: _Grid, solved: _Grid) -> tuple[np.ndarray, np.ndarray]:
-    """zeta and closed q at every task sample, from a coarser grid's solution (cubic Hermite with
-    zeta' = grad H, then the inverse kinematics)."""
-    rows, zetas, configurations, slopes = _with_start(start, solved)
-    times = flow.times
-    zeta = _hermite(times, times[rows], zetas, slopes)
-    guess = _hermite_configurations(flow, times, rows, configurations, slopes)
-    q = flow.robot.inverse_kinematics_path(flow.poses, zeta, q_start=start.q[0], mode=flow.mode, times=times,
-                                           q_guess=guess)
-    q[rows] = configurations  # the solved knots as they are
-    zeta[rows] = zetas
-    return zeta, q
 
 
 def _start_on(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None
