@@ -23,7 +23,7 @@ iteration; every evaluation (inverse kinematics, H, its gradient) is one batched
 all steps. Between finite-difference refreshes (where an iteration stops contracting), each
 step's Hessian follows the iterates by a symmetric secant (Powell-symmetric-Broyden) update.
 
-The grid is a subset of the task's sample times. It starts coarse (32 ms at 2 ms samples);
+The grid is a subset of the task's sample times. It starts coarse (steps of 64, then 16 samples: 128 and 32 ms at 2 ms samples);
 each step's local error is estimated from the distance between the solution and the
 polynomial extrapolation of the steps before (Milne's device, as in variable-order BDF
 codes), and the grid is refined until every estimate is below ``accuracy``. The solution is
@@ -49,8 +49,10 @@ from ..exceptions import ConfigError, PoseUnreachable, RedresError
 from ..model.robot_model import RobotModel
 from ..tasks import Task
 
-_COARSE_STRIDE = 16  # the first time grid, in task steps
+_STRIDES = (64, 16)  # the first time grids, in task steps: each solution starts the next grid
 _ORDER = 4  # the largest BDF order
+_START_TOLERANCE = 1e-5  # [m or rad] residual left on a grid that only starts the next one
+_ESTIMATE_TOLERANCE = 0.01  # ... and, relative to the accuracy, on one whose error estimates decide
 _MOST_PIECES = 4  # a step of the grid is split in at most this many (step ratios stay <= 4)
 _WINDOW = 64  # steps per window where the finest grid is marched window after window
 _HESSIAN_STEP = 1e-6  # [m or rad] finite-difference step of the Hessian
@@ -288,7 +290,8 @@ def _newton_matrix_solve(hessians: np.ndarray, steps: np.ndarray, coefficients: 
 
 
 def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndarray, q: np.ndarray,
-               hessians: np.ndarray | None, tolerance: float, fresh_hessians: bool) -> _Grid:
+               hessians: np.ndarray | None, tolerance: float, fresh_hessians: bool,
+               evaluated: tuple[np.ndarray, np.ndarray] | None = None) -> _Grid:
     """Solve the BDF equations on the poses ``rows`` by Newton; the first ``len(history)`` are known.
 
     Args:
@@ -296,6 +299,7 @@ def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndar
         zeta, q: Starting iterate of the unknown steps, shapes (K, Nr), (K, nq).
         hessians: Hessians to start the iterations with (K, Nr, Nr), or None.
         fresh_hessians: Return Hessians evaluated at the solution (to start a finer grid).
+        evaluated: H (K,) and grad H (K, Nr) at the starting iterate when known (q closed there).
 
     Raises:
         _StepFailed: No convergence, or a step out of reach or of H's admissible set.
@@ -306,9 +310,12 @@ def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndar
     unknown = rows[known:]
     count = len(unknown)
     index = np.maximum(known + np.arange(count)[:, None] - np.arange(_ORDER + 1), 0)
-    q, reached, values, gradients = flow.solve(zeta, q, unknown)
-    if not reached.all():
-        raise flow.fail(unknown, reached, zeta)
+    if evaluated is None:
+        q, reached, values, gradients = flow.solve(zeta, q, unknown)
+        if not reached.all():
+            raise flow.fail(unknown, reached, zeta)
+    else:
+        values, gradients = evaluated
 
     def residual_of(z: np.ndarray, g: np.ndarray) -> np.ndarray:
         return np.einsum("kj,kjr->kr", coefficients, np.vstack([history, z])[index]) - steps[:, None] * g
@@ -494,23 +501,35 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
     start = _Grid(np.zeros(1, dtype=int), zeta0[None], q0[None], value0, gradient0, np.zeros((1, 0, 0)), 0, 0.0,
                   np.zeros(1))
     n = task.stages
-    rows = np.unique(np.append(np.arange(min(_COARSE_STRIDE, n), n + 1, _COARSE_STRIDE), n))
+    strides = [stride for stride in _STRIDES if stride < n] or [n]
     solved: _Grid | None = None
     for level in itertools.count(1):
+        if strides:
+            stride = strides.pop(0)
+            rows = np.unique(np.append(np.arange(stride, n + 1, stride), n))
+        # a grid that only starts the next is solved loosely; one whose error estimates decide, to
+        # well below the accuracy; the last, to the tolerance (below)
+        loose = max(tolerance, _START_TOLERANCE if strides else _ESTIMATE_TOLERANCE * accuracy)
         try:
             zeta, q, hessians = _start_on(flow, rows, start, solved)
-            solved = _solve_bdf(flow, np.append(0, rows), zeta0[None], zeta, q, hessians, tolerance,
-                                fresh_hessians=False)
+            solved = _solve_bdf(flow, np.append(0, rows), zeta0[None], zeta, q, hessians, loose,
+                                fresh_hessians=bool(strides))  # a finer grid follows: fresh Hessians start it
         except _StepFailed:
             rows = np.arange(1, n + 1)
             solved = _march(flow, np.arange(n + 1), start, solved, tolerance)
+            strides = []
         lengths = np.diff(np.append(0, rows))
         coarse = (solved.errors > accuracy) & (lengths > 1)  # steps to split
         if progress is not None:
-            progress(level, level + int(coarse.any()))
+            progress(level, level + len(strides) + int(coarse.any() and not strides))
+        if strides:
+            continue
         if not coarse.any():
             break
         rows = _split(rows, lengths, coarse, solved.errors / accuracy)
+    if solved.residual > tolerance:
+        solved = _solve_bdf(flow, np.append(0, rows), zeta0[None], solved.zeta, solved.q, solved.hessians,
+                            tolerance, fresh_hessians=False, evaluated=(solved.values, solved.gradients))
     knots, zetas, configurations, slopes = _with_start(start, solved)
     zeta = zetas if len(knots) == n + 1 else _hermite(task.time, task.time[knots], zetas, slopes)
     return ReferenceMotion(flow, zeta, knots, configurations, slopes, np.concatenate([value0, solved.values]),
