@@ -121,12 +121,12 @@ def plan(robot: RobotModel, task: Task | None = None, config: PlanningConfig | N
                                              q_guess=reference.configuration_guesses(zeta))
     else:
         path = robot.inverse_kinematics_path(task.poses, zeta, times=task.time)
+    a_matrices = robot.singularity_matrices(path)[0]  # first: the residual's kinematics are then the same
     residual = float(np.abs(robot.loop_residual(path)).max(initial=0.0))
     if residual > LOOP_TOLERANCE:
         raise RedresError(f"loop residual {residual:.3g} m exceeds {LOOP_TOLERANCE} m along the plan")
     timing["inverse_kinematics"] = time.perf_counter() - start
     start = time.perf_counter()
-    a_matrices = robot.singularity_matrices(path)[0]
     singular = np.linalg.svd(a_matrices, compute_uv=False)
     type2, det_a = singular[:, -1] / singular[:, 0], np.linalg.det(a_matrices)
     timing["indicators"] = time.perf_counter() - start

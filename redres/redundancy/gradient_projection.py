@@ -93,39 +93,58 @@ class _Flow:
         self.rates = np.gradient(poses, times, axis=0) if len(times) > 1 else np.zeros_like(poses)
         """Task velocities [m/s, rad/s], shape like ``poses``."""
 
-    def solve(self, zeta: np.ndarray, q_guess: np.ndarray, rows: np.ndarray | None = None
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def solve(self, zeta: np.ndarray, q_guess: np.ndarray, rows: np.ndarray | None = None,
+              with_hessians: bool = False
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
         """Inverse kinematics and H at redundant values ``zeta`` (K, Nr) of the poses ``rows``.
 
+        Args:
+            with_hessians: Also the Hessians, in the same batched cost evaluation.
+
         Returns:
-            q (K, nq), whether each pose was reached with H finite (K,), H (K,), grad H (K, Nr).
+            q (K, nq), whether each pose was reached with H finite (K,), H (K,), grad H (K, Nr),
+            and the Hessians (K, Nr, Nr) if asked for (None if not, or where a step is singular).
         """
         rows = np.arange(len(self.poses)) if rows is None else rows
         q, reached = self.robot.solve_inverse_kinematics(self.poses[rows], zeta, q_guess, self.mode)
         values = np.full(len(rows), -np.inf)
         gradients = np.zeros_like(zeta)
+        hessians = np.zeros(zeta.shape + zeta.shape[1:]) if with_hessians else None
         if reached.any():
+            points = q[reached]
+            count = len(points)
             try:
-                values[reached], gradients[reached] = self.cost.evaluate(KinematicPoints(self.robot, q[reached]))
+                stacked = np.vstack([points, self._shifted(points)]) if with_hessians else points
+                all_values, all_gradients = self.cost.evaluate(KinematicPoints(self.robot, stacked))
+                values[reached], gradients[reached] = all_values[:count], all_gradients[:count]
+                if with_hessians:
+                    hessians[reached] = self._differences(all_gradients[:count], all_gradients[count:])
             except np.linalg.LinAlgError:  # a step exactly at a singularity: find it, one step at a time
+                hessians = None
                 for k in np.flatnonzero(reached):
                     try:
                         value, gradient = self.cost.evaluate(KinematicPoints(self.robot, q[k]))
                         values[k], gradients[k] = value[0], gradient[0]
                     except np.linalg.LinAlgError:
                         continue
-        return q, reached & np.isfinite(values), values, gradients
+        return q, reached & np.isfinite(values), values, gradients, hessians
 
     def hessians(self, q: np.ndarray, gradients: np.ndarray) -> np.ndarray:
-        """Hessians of H in zeta (K, Nr, Nr), by forward differences of the exact gradient.
+        """Hessians of H in zeta (K, Nr, Nr), by forward differences of the exact gradient."""
+        _, shifted_gradients = self.cost.evaluate(KinematicPoints(self.robot, self._shifted(q)))
+        return self._differences(gradients, shifted_gradients)
 
-        The configuration at zeta + eps e_j is q + eps dq/dzeta_j (closed to O(eps^2)).
-        """
-        count, nr = gradients.shape
+    def _shifted(self, q: np.ndarray) -> np.ndarray:
+        """The configurations at zeta + eps e_j, q + eps dq/dzeta_j (closed to O(eps^2)), (K * Nr, nq)."""
         tangents = self.robot.velocity_maps(q)[1]  # (K, nv, Nr)
-        shifted = self.robot.integrate(np.repeat(q, nr, axis=0),
-                                        _HESSIAN_STEP * np.swapaxes(tangents, 1, 2).reshape(count * nr, -1))
-        _, shifted_gradients = self.cost.evaluate(KinematicPoints(self.robot, shifted))
+        count, nr = len(q), tangents.shape[2]
+        return self.robot.integrate(np.repeat(q, nr, axis=0),
+                                    _HESSIAN_STEP * np.swapaxes(tangents, 1, 2).reshape(count * nr, -1))
+
+    @staticmethod
+    def _differences(gradients: np.ndarray, shifted_gradients: np.ndarray) -> np.ndarray:
+        """Symmetrised forward-difference Hessians from the gradients at q and at :meth:`_shifted`."""
+        count, nr = gradients.shape
         hessians = (shifted_gradients.reshape(count, nr, nr) - gradients[:, None, :]) / _HESSIAN_STEP
         return 0.5 * (hessians + np.swapaxes(hessians, 1, 2))
 
@@ -311,7 +330,7 @@ def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndar
     count = len(unknown)
     index = np.maximum(known + np.arange(count)[:, None] - np.arange(_ORDER + 1), 0)
     if evaluated is None:
-        q, reached, values, gradients = flow.solve(zeta, q, unknown)
+        q, reached, values, gradients, _ = flow.solve(zeta, q, unknown)
         if not reached.all():
             raise flow.fail(unknown, reached, zeta)
     else:
@@ -352,7 +371,7 @@ def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndar
         while True:
             trial = zeta + fraction * update
             guess = flow.robot.integrate(q, np.einsum("kvj,kj->kv", tangents, fraction * update))
-            q_trial, reached, values_trial, gradients_trial = flow.solve(trial, guess, unknown)
+            q_trial, reached, values_trial, gradients_trial, _ = flow.solve(trial, guess, unknown)
             trial_norm = np.abs(residual_of(trial, gradients_trial)).max() if reached.all() else np.inf
             if trial_norm < norm or fraction < _SMALLEST_STEP:
                 break
@@ -396,7 +415,8 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
     """
     flow = _Flow(robot, cost, np.asarray(pose, dtype=float)[None], np.zeros(1), mode)
     zeta = np.asarray(zeta, dtype=float)[None]
-    q, reached, value, gradient = flow.solve(zeta, np.asarray(q_guess, dtype=float)[None])
+    q, reached, value, gradient, hessian = flow.solve(zeta, np.asarray(q_guess, dtype=float)[None],
+                                                      with_hessians=True)
     if not reached[0]:
         raise RedresError(f"the cost is -inf or the pose out of reach at the start zeta = {zeta[0]}")
     span = robot.upper[robot.redundant_q] - robot.lower[robot.redundant_q]
@@ -405,7 +425,7 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
     for _ in range(iterations):
         if np.abs(gradient).max() <= tolerance:
             break
-        hessian = flow.hessians(q, gradient)[0]
+        hessian = (flow.hessians(q, gradient) if hessian is None else hessian)[0]
         scale = max(np.abs(np.linalg.eigvalsh(hessian)).max(), 1e-12)
         improved = False
         while damping < 1e12:
@@ -415,7 +435,8 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
                 break
             trial = np.clip(zeta + step, lower, upper)
             guess = robot.integrate(q, (robot.velocity_maps(q)[1] @ (trial - zeta)[:, :, None])[:, :, 0])
-            q_trial, reached, value_trial, gradient_trial = flow.solve(trial, guess)
+            q_trial, reached, value_trial, gradient_trial, hessian_trial = flow.solve(trial, guess,
+                                                                                      with_hessians=True)
             if reached[0] and value_trial[0] >= value[0]:
                 improved = True
                 break
@@ -424,7 +445,7 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
             damping *= 10.0
         if not improved:
             break
-        zeta, q, value, gradient = trial, q_trial, value_trial, gradient_trial
+        zeta, q, value, gradient, hessian = trial, q_trial, value_trial, gradient_trial, hessian_trial
         damping = max(damping / 100.0, 1e-12)
     return zeta[0], q[0]
 
