@@ -245,21 +245,22 @@ class TreeKinematics:
         for columns, parent_columns in self._column_levels:
             bodies[:, columns] += bodies[:, parent_columns]
         pair_frame, columns = self._pair_frame[pairs], self._pair_column[pairs]
-        frames = bodies[:, self._frame_column[pair_frame]]
-        positions = states.frame_origins[:, pair_frame, None]
+        used, pair_slot = np.unique(pair_frame, return_inverse=True)  # the frames these rows are on
+        frames = bodies[:, self._frame_column[used]]
         bodies = bodies[:, :-1]
-        frame_velocity = frames[3:] + _cross(frames[:3], positions)
-        origin_velocity = bodies[3:, columns] + _cross(bodies[:3, columns], origins[:, columns])
+        # velocities of the frames' origins and of the joints' origins, each computed once
+        frame_velocity = frames[3:] + _cross(frames[:3], states.frame_origins[:, used, None])
+        origin_velocity = bodies[3:] + _cross(bodies[:3], origins)
         turning = _cross(bodies[:3], axes)  # d w_j / dt
         revolute_turning = turning * revolute
         pair_turning = revolute_turning[:, columns]
-        linear = _cross(pair_turning, positions - origins[:, columns])
-        linear += _cross(revolute_axes[:, columns], frame_velocity - origin_velocity)
+        linear = _cross(pair_turning, states.frame_origins[:, pair_frame, None] - origins[:, columns])
+        linear += _cross(revolute_axes[:, columns], frame_velocity[:, pair_slot] - origin_velocity[:, columns])
         linear += (turning - revolute_turning)[:, columns]
         block = np.concatenate([linear, pair_turning])  # (6, pairs, D, N)
-        flat = np.zeros((n, d, len(slots) * self.model.nv))
-        flat[:, :, place] = block[source_component, source_pair].transpose(2, 1, 0)
-        return flat.reshape(n, d, len(slots), self.model.nv)
+        flat = np.zeros((len(slots) * self.model.nv, d, n))  # configurations last: fast row fills
+        flat[place] = block[source_component, source_pair]
+        return flat.reshape(len(slots), self.model.nv, d, n).transpose(3, 2, 0, 1)  # a view, (N, D, R, nv)
 
     def _evaluate_pinocchio(self, q: np.ndarray) -> FrameStates:
         model, data, frames = self.model, self._data, self.frames
