@@ -19,7 +19,7 @@ import redres
 from redres.exceptions import ConfigError, PlanFileError, PoseUnreachable
 from redres.planning import PlanningConfig, default_config, default_task, load_config, plan
 from redres.planning.plan_file import Plan
-from redres.tasks import Task
+from redres.tasks import Task, quintic_segments
 
 from conftest import load_variant
 
@@ -138,12 +138,33 @@ def test_unreachable_task_pose_names_the_time(variant, far):
     ("[limits]\njerk = 'fast'\n", r"\[limits\] jerk"),
     ("[limits]\nspeed = 1.0\n", "unknown key 'speed'"),
     ("[colors]\n", "unknown sections"),
+    ("[gradient_projection]\naccuracy = 0.0\n", r"\[gradient_projection\] accuracy must be > 0"),
+    ("[gradient_projection]\ntolerance = nan\n", r"\[gradient_projection\] tolerance"),
+    ("[gradient_projection]\nstep = 1e-3\n", "unknown key 'step'"),
 ])
 def test_bad_config(tmp_path, text, message):
     path = tmp_path / "config.toml"
     path.write_text(text)
     with pytest.raises(ConfigError, match=message):
         load_config(path)
+
+
+def test_gradient_projection_accuracy_reaches_the_plan(tmp_path):
+    """A coarser accuracy gives a reference on fewer knots, which differs from the default's by about it."""
+    robot = load_variant("3PRRR")
+    path = tmp_path / "config.toml"
+    path.write_text("[gradient_projection]\naccuracy = 1e-4\n")
+    config = load_config(path)
+    assert config.accuracy == 1e-4 and config.tolerance == 1e-9
+    task = Task("short", ("x", "y", "rz"), *quintic_segments(np.array([[0.0, 0.0, 0.0], [0.02, -0.01, 0.1]]),
+                                                             np.array([0.3]), 0.002), 0.002)
+    coarse, fine = plan(robot, task, config), plan(robot, task)
+    difference = np.abs(coarse.zeta_ref - fine.zeta_ref).max()
+    assert 1e-7 < difference < 3e-4  # [m]: an accuracy of 1e-4 per step, against the default 1e-6
+    for result, accuracy in ((coarse, 1e-4), (fine, 1e-6)):  # the plan file says how it was integrated
+        meta = result.meta["gradient_projection"]
+        assert meta["accuracy"] == accuracy and meta["error"] <= accuracy and meta["residual"] <= 1e-9
+    assert coarse.meta["gradient_projection"]["knots"] < fine.meta["gradient_projection"]["knots"]
 
 
 def test_bundled_config_is_the_default():

@@ -142,6 +142,9 @@ def plan(robot: RobotModel, task: Task | None = None, config: PlanningConfig | N
                    for key in ("jerk", "acceleration", "velocity", "position")},
         "working_mode": list(robot.home_mode),
         "working_mode_blocks": [list(b.joints) for b in robot.mode_blocks],
+        "gradient_projection": None if reference is None else {
+            "tolerance": config.tolerance, "accuracy": config.accuracy, "knots": len(reference.knots),
+            "error": reference.error, "residual": reference.residual},
         "smoothing": smoothing_meta, "loop_residual": residual, "timing": timing,
         "config_source": config.source,
     }

@@ -36,7 +36,8 @@ class Plan:
         q: Configurations, (n+1, nq).
         type2: Inverse condition number of A along the plan (0 at a type-II singularity), (n+1,).
         det_a: det A along the plan, (n+1,).
-        meta: robot, variant, task, dt, weights, limits, working mode, version, timing...
+        meta: robot, variant, task, dt, weights, limits, working mode, version, the gradient
+            projection's accuracy and knots, timing...
     """
 
     t: np.ndarray

@@ -65,7 +65,7 @@ _CONTRACTION = 0.3  # an iteration that shrinks the residual less than this refr
 
 
 class _StepFailed(RedresError):
-    """No implicit-Euler solution was found on a grid (from the given start)."""
+    """No BDF solution was found on a grid (from the given start)."""
 
 
 @dataclass
