@@ -122,6 +122,9 @@ def _summary(plan) -> str:
     lines += [f"  {stage:<20} {seconds * 1e3:9.1f} ms" for stage, seconds in timing.items()]
     lines.append(f"  {'total':<20} {total * 1e3:9.1f} ms")
     if plan.zeta.shape[1]:
+        projection = plan.meta["gradient_projection"]
+        lines.append(f"  reference on {projection['knots']} knots, local error estimate {projection['error']:.2g} "
+                     f"(accuracy {projection['accuracy']:.2g}, SI)")
         smoothing = plan.meta["smoothing"]
         lines.append(f"  smoothing cost {smoothing['cost']:.6g} ({smoothing['method']}, "
                      f"{smoothing['iterations']} iterations)" + (f": {smoothing['fallback']}" if smoothing['fallback']
