@@ -23,14 +23,14 @@ iteration; every evaluation (inverse kinematics, H, its gradient) is one batched
 all steps. Between finite-difference refreshes (where an iteration stops contracting), each
 step's Hessian follows the iterates by a symmetric secant (Powell-symmetric-Broyden) update.
 
-The grid is a subset of the task's sample times. It starts coarse (steps of 64, then 16 samples: 128 and 32 ms at 2 ms samples);
-each step's local error is estimated from the distance between the solution and the
-polynomial extrapolation of the steps before (Milne's device, as in variable-order BDF
-codes), and the grid is refined until every estimate is below ``accuracy``. The solution is
-then interpolated on the task's samples (cubic Hermite, with :math:`\dot\zeta = \nabla H`)
-and each sample's configuration closed by the inverse kinematics. Where a coarse step cannot
-follow the flow (it jumps, or has no solution), the task's own grid is marched window by
-window.
+The grid is a subset of the task's sample times. It starts coarse (steps of 64, then 16
+samples: 128 and 32 ms at 2 ms samples); each step's local error is estimated from the
+distance between the solution and the polynomial extrapolation of the steps before
+(Milne's device, as in variable-order BDF codes), and the steps above ``accuracy`` are
+split until none is. The solution is then interpolated on the task's samples (cubic
+Hermite, with :math:`\dot\zeta = \nabla H`); their configurations are closed by the
+inverse kinematics when asked for. Where a coarse step cannot follow the flow (it jumps,
+or has no solution), the task's own grid is marched window by window.
 """
 
 from __future__ import annotations
