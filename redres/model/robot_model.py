@@ -83,12 +83,12 @@ class ModeBlock:
 def _oriented_left_null_space(matrix: np.ndarray) -> np.ndarray:
     """Orthonormal bases N (N, r, r - p) of the left null spaces of full-column-rank matrices (N, r, p).
 
-    Oriented so that det([matrix | N]) > 0: N then varies continuously with ``matrix``
-    (an SVD alone may flip its sign from one call to the next), so that det(N^T K_x)
+    The last r - p columns of a complete QR factor (Householder: orthogonal to the columns
+    whatever the rank). Oriented so that det([matrix | N]) > 0: any two such bases differ
+    by a rotation, so det(N^T K_x) does not depend on the factorisation's choices and
     changes sign only where it passes through zero.
     """
-    left = np.linalg.svd(matrix, full_matrices=True)[0]
-    null = left[:, :, matrix.shape[2]:].copy()
+    null = np.linalg.qr(matrix, mode="complete")[0][:, :, matrix.shape[2]:].copy()
     if null.shape[2]:
         flip = np.linalg.det(np.concatenate([matrix, null], axis=2)) < 0
         null[flip, :, 0] *= -1.0
