@@ -179,8 +179,9 @@ class TreeKinematics:
         """Index arrays for the Jacobian rows (slots, components), cached per request.
 
         Returns:
-            The pairs (frame, supporting column) that the rows need, and for each nonzero
-            output entry its component, its pair among those, and its place in (R * nv).
+            The pairs (frame, supporting column) that the rows need; for each nonzero output
+            entry its component, its pair among those, and its place in (R * nv); the frame
+            slots these pairs are on, and each pair's index among them.
         """
         key = (slots.tobytes(), components.tobytes())
         if key not in self._plans:
@@ -192,8 +193,9 @@ class TreeKinematics:
                     source_component.append(component)
                     source_pair.append(local[int(p)])
                     place.append(r * self.model.nv + self._pair_column[p])
+            used, pair_slot = np.unique(self._pair_frame[pairs], return_inverse=True)
             self._plans[key] = (pairs, np.array(source_component, dtype=int), np.array(source_pair, dtype=int),
-                                np.array(place, dtype=int))
+                                np.array(place, dtype=int), used, pair_slot)
         return self._plans[key]
 
     def _evaluate(self, q: np.ndarray) -> FrameStates:
@@ -234,7 +236,7 @@ class TreeKinematics:
                    components: np.ndarray) -> np.ndarray:
         # arrays are (components..., D, N) here; the per-configuration ones have a D axis of size 1
         n, d = velocity.shape[:2]
-        pairs, source_component, source_pair, place = self._row_plan(slots, components)
+        pairs, source_component, source_pair, place, used, pair_slot = self._row_plan(slots, components)
         axes, origins = states.joint_axes[:, :, None], states.joint_origins[:, :, None]
         revolute = self._column_revolute[:, None, None]
         revolute_axes = axes * revolute
@@ -245,7 +247,6 @@ class TreeKinematics:
         for columns, parent_columns in self._column_levels:
             bodies[:, columns] += bodies[:, parent_columns]
         pair_frame, columns = self._pair_frame[pairs], self._pair_column[pairs]
-        used, pair_slot = np.unique(pair_frame, return_inverse=True)  # the frames these rows are on
         frames = bodies[:, self._frame_column[used]]
         bodies = bodies[:, :-1]
         # velocities of the frames' origins and of the joints' origins, each computed once
