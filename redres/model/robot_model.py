@@ -143,6 +143,7 @@ class RobotModel:
         self._frames = [self.task_frame_id] + [f for loop in self.loops for f in (loop.child_frame, loop.parent_frame)]
         self._slots = {frame: slot for slot, frame in reversed(list(enumerate(self._frames)))}  # frame id -> slot
         self._tracked: set[int] = set()  # slots whose positions' Jacobians frame_positions reads
+        self._tracked_slots: dict[tuple[str, ...], np.ndarray] = {}  # frame_positions' slots per frame list
         self._build_tree(select=False)
         self.q_home = self._assemble_home(description)
         samples = self._sample_configurations()
@@ -386,8 +387,14 @@ class RobotModel:
             child, parent, component = self._gather
             return (states.positions[:, child, component] - states.positions[:, parent, component],
                     states.jacobians[:, child, component] - states.jacobians[:, parent, component])
-        return (np.concatenate([loop.residual(states.positions, states.rotations, full) for loop in self.loops], 1),
+        return (self._loop_residual(states, full),
                 np.concatenate([loop.jacobian(states.rotations, states.jacobians, full) for loop in self.loops], 1))
+
+    def _loop_residual(self, states: FrameStates, full: bool) -> np.ndarray:
+        """Kept (or all) loop rows, shape (N, rows) [m, rad]."""
+        if not self.loops:
+            return np.zeros((len(states.positions), 0))
+        return np.concatenate([loop.residual(states.positions, states.rotations, full) for loop in self.loops], 1)
 
     def _task_terms(self, states: FrameStates) -> tuple[np.ndarray, np.ndarray]:
         """Task coordinates (N, m) and their Jacobian (N, m, nv)."""
@@ -486,7 +493,7 @@ class RobotModel:
     def loop_residual(self, q: np.ndarray) -> np.ndarray:
         """All loop-closure rows at ``q`` (translation [m], rotation [rad]), shape (..., sum of sizes)."""
         batch, single = _batch(q)
-        residual = self._loop_terms(self._states(batch), full=True)[0]
+        residual = self._loop_residual(self._states(batch), full=True)
         return residual[0] if single else residual
 
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
@@ -885,8 +892,11 @@ class RobotModel:
         Raises:
             FrameNotFound: If a frame does not exist.
         """
-        self.track_frames(frames)
-        slots = [self._slots[f] for f in self._frame_ids(frames)]
+        key = tuple(frames)
+        if key not in self._tracked_slots:  # the slots of a frame list, once tracked, never change
+            self.track_frames(frames)
+            self._tracked_slots[key] = np.array([self._slots[f] for f in self._frame_ids(frames)], dtype=int)
+        slots = self._tracked_slots[key]
         batch, single = _batch(q)
         states = self._states(batch)
         positions, jacobians = states.positions[:, slots], states.jacobians[:, slots, :3]

@@ -114,8 +114,11 @@ class TreeKinematics:
                 constants.append(np.column_stack([rotation, rotation @ skew, rotation @ skew @ skew,
                                                   rotation @ axis, model.jointPlacements[i].translation]).T)
             self._levels.append((np.array(members), np.array([parents[i] for i in members]),
-                                 np.array(constants)[:, None], np.array([model.joints[i].idx_q for i in members]),
-                                 np.array([joints[i - 1][0] for i in members])[:, None]))
+                                 np.array(constants)[:, None], np.array([model.joints[i].idx_q for i in members])))
+        # which configuration entries are revolute joints' angles (the others: prismatic joints' strokes)
+        self._revolute_q = np.zeros((model.nq, 1))
+        for i in range(1, model.njoints):
+            self._revolute_q[model.joints[i].idx_q] = float(joints[i - 1][0])
         # velocity column c belongs to joint column_joint[c]; the body of a joint moves with its parent's
         self._column_joint = np.argsort([model.joints[i].idx_v for i in range(1, model.njoints)]) + 1
         column_of = {int(j): c for c, j in enumerate(self._column_joint)}
@@ -204,16 +207,17 @@ class TreeKinematics:
         rotations = np.empty((self.model.njoints, 3, 3, n))  # row r of joint i's rotation: rotations[i, r]
         rotations[0] = np.eye(3)[:, :, None]
         origins, axes = np.zeros((self.model.njoints, 3, n)), np.zeros((self.model.njoints, 3, n))
-        for members, level_parents, constants, idx_q, revolute in self._levels:
+        # Rodrigues: R0 exp(K angle) = R0 (I + sin K + (1 - cos) K^2); prismatic: a translation along a
+        angles = q.T  # (nq, N)
+        sines = np.sin(angles) * self._revolute_q
+        versines = (1.0 - np.cos(angles)) * self._revolute_q
+        strokes = angles - angles * self._revolute_q
+        for members, level_parents, constants, idx_q in self._levels:
             moved = constants @ rotations[level_parents]  # (L, 3, 11, N)
-            angle = q[:, idx_q].T  # (L, N)
-            # Rodrigues: R0 exp(K angle) = R0 (I + sin K + (1 - cos) K^2); prismatic: a translation along a
-            sine = np.where(revolute, np.sin(angle), 0.0)[:, None, None]
-            versine = np.where(revolute, 1.0 - np.cos(angle), 0.0)[:, None, None]
-            rotations[members] = moved[:, :, 0:3] + sine * moved[:, :, 3:6] + versine * moved[:, :, 6:9]
+            rotations[members] = (moved[:, :, 0:3] + sines[idx_q, None, None] * moved[:, :, 3:6]
+                                  + versines[idx_q, None, None] * moved[:, :, 6:9])
             axes[members] = moved[:, :, 9]
-            origins[members] = origins[level_parents] + moved[:, :, 10] + moved[:, :, 9] * np.where(
-                revolute, 0.0, angle)[:, None]
+            origins[members] = origins[level_parents] + moved[:, :, 10] + moved[:, :, 9] * strokes[idx_q, None]
         placed = self._frame_constants @ rotations[self._frame_joint]  # (F, 3, 4, N)
         frame_rotations = placed[:, :, :3]
         positions = (placed[:, :, 3] + origins[self._frame_joint]).transpose(1, 0, 2)  # (3, F, N)

@@ -35,6 +35,7 @@ or has no solution), the task's own grid is marched window by window.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -204,21 +205,22 @@ class ReferenceMotion:
         return flow.robot.integrate(base, np.einsum("kvj,kj->kv", tangents, np.asarray(zeta) - self.zeta))
 
 
-def _lagrange_weights(nodes: np.ndarray, at: np.ndarray, derivative: bool) -> np.ndarray:
+def _lagrange_weights(nodes: np.ndarray, at: np.ndarray, derivative: bool, sizes: np.ndarray) -> np.ndarray:
     """Weights w (K, P) with p(at_k) = sum_j w_kj y_kj, or p'(at_k) if ``derivative``, where p is the
-    polynomial through the points (nodes_kj, y_kj), j < P."""
-    count, size = nodes.shape
-    spread = nodes[:, :, None] - nodes[:, None, :]
-    spread[:, np.arange(size), np.arange(size)] = 1.0
-    denominators = spread.prod(axis=2)  # prod_{m != j} (t_j - t_m)
+    polynomial through the first ``sizes[k]`` points (nodes_kj, y_kj) of row k (w_kj = 0 beyond)."""
+    size = nodes.shape[1]
+    valid = np.arange(size) < sizes[:, None]  # (K, P)
+    others = valid[:, None, :] & ~np.eye(size, dtype=bool)  # [k, j, m]: m != j, m a node of row k
+    denominators = np.where(others, nodes[:, :, None] - nodes[:, None, :], 1.0).prod(axis=2)
     gaps = at[:, None] - nodes
-    others = ~np.eye(size, dtype=bool)  # m != j
-    if not derivative:
-        return np.where(others[None], gaps[:, None, :], 1.0).prod(axis=2) / denominators
-    # d/dt prod_{m != j} (t - t_m) = sum_{l != j} prod_{m != j, l} (t - t_m)
-    kept = others[:, :, None] & others[:, None, :] & ~np.eye(size, dtype=bool)[None]  # [j, l, m]: m != j, l
-    products = np.where(kept[None], gaps[:, None, None, :], 1.0).prod(axis=3)
-    return np.where(others[None], products, 0.0).sum(axis=2) / denominators
+    if derivative:
+        # d/dt prod_{m != j} (t - t_m) = sum_{l != j} prod_{m != j, l} (t - t_m)
+        kept = others[:, :, None, :] & ~np.eye(size, dtype=bool)[None, None]  # [k, j, l, m]: m != j, l
+        products = np.where(kept, gaps[:, None, None, :], 1.0).prod(axis=3)
+        numerators = np.where(others, products, 0.0).sum(axis=2)
+    else:
+        numerators = np.where(others, gaps[:, None, :], 1.0).prod(axis=2)
+    return np.where(valid, numerators / np.where(valid, denominators, 1.0), 0.0)
 
 
 def _orders(count: int, history: int) -> np.ndarray:
@@ -233,16 +235,12 @@ def _bdf_coefficients(times: np.ndarray, history: int) -> tuple[np.ndarray, np.n
         a (K, _ORDER + 1) with a[:, 0] = 1 (a[k, j]: factor of zeta_{k-j}, zero beyond the
         step's order) and the steps h_k = 1 / w_k0 [s] (K,), for the K unknown steps.
     """
-    count = len(times) - history
-    orders = _orders(count, history)
-    coefficients, steps = np.zeros((count, _ORDER + 1)), np.empty(count)
-    for order in np.unique(orders):
-        rows = np.flatnonzero(orders == order)
-        at = history + rows
-        weights = _lagrange_weights(times[at[:, None] - np.arange(order + 1)], times[at], derivative=True)
-        steps[rows] = 1.0 / weights[:, 0]
-        coefficients[rows, : order + 1] = weights * steps[rows, None]
-    return coefficients, steps
+    at = history + np.arange(len(times) - history)
+    orders = _orders(len(at), history)
+    nodes = times[np.maximum(at[:, None] - np.arange(_ORDER + 1), 0)]
+    weights = _lagrange_weights(nodes, times[at], True, orders + 1)
+    steps = 1.0 / weights[:, 0]
+    return weights * steps[:, None], steps
 
 
 def _error_estimates(times: np.ndarray, zeta: np.ndarray, history: int) -> np.ndarray:
@@ -250,19 +248,12 @@ def _error_estimates(times: np.ndarray, zeta: np.ndarray, history: int) -> np.nd
 
     P_k extrapolates the p + 1 steps before k (p: the step's order, lower where fewer precede).
     """
-    count = len(times) - history
-    orders = np.minimum(_orders(count, history), history + np.arange(count) - 1)
-    estimates = np.zeros(count)
-    for order in np.unique(orders):
-        if order < 0:
-            continue
-        rows = np.flatnonzero(orders == order)
-        at = history + rows
-        before = at[:, None] - 1 - np.arange(order + 1)
-        weights = _lagrange_weights(times[before], times[at], derivative=False)
-        predicted = np.einsum("kj,kjr->kr", weights, zeta[before])
-        estimates[rows] = np.abs(zeta[at] - predicted).max(axis=1) / (order + 1)
-    return estimates
+    at = history + np.arange(len(times) - history)
+    orders = np.minimum(_orders(len(at), history), at - 1)
+    before = np.maximum(at[:, None] - 1 - np.arange(_ORDER + 1), 0)
+    weights = _lagrange_weights(times[before], times[at], False, orders + 1)
+    predicted = np.einsum("kj,kjr->kr", weights, zeta[before])
+    return np.where(orders >= 0, np.abs(zeta[at] - predicted).max(axis=1) / (orders + 1), 0.0)
 
 
 def _newton_update(hessians: np.ndarray, steps: np.ndarray, coefficients: np.ndarray,
@@ -292,20 +283,34 @@ def _newton_matrix_solve(hessians: np.ndarray, steps: np.ndarray, coefficients: 
     """Solve the BDF Newton system (block lower-banded) for the update, (K, Nr).
 
     Row k: (I - h_k G_k) d_k + sum_{j>=1} a_kj d_{k-j} = -R_k (d of known steps: 0); one
-    banded LAPACK solve.
+    banded LU solve (LAPACK dgbsv).
+
+    Raises:
+        numpy.linalg.LinAlgError: The matrix is singular.
     """
     count, nr = residual.shape
-    size = count * nr
     depth = max(int(np.flatnonzero(coefficients.any(axis=0)).max()), 1)
-    upper, lower = nr - 1, depth * nr
-    banded = np.zeros((upper + lower + 1, size))
-    diagonal = np.eye(nr) - steps[:, None, None] * hessians
-    a, b = np.meshgrid(np.arange(nr), np.arange(nr), indexing="ij")  # diagonal block entries (a, b)
-    columns = (np.arange(count)[:, None, None] * nr + b).reshape(-1)
-    banded[(upper + a - b)[None].repeat(count, 0).reshape(-1), columns] = diagonal.reshape(-1)
+    lower, upper = depth * nr, nr - 1
+    diagonal_rows, columns = _diagonal_places(count, nr, lower + upper)
+    banded = np.zeros((2 * lower + upper + 1, count * nr), order="F")  # dgbsv's layout: lower spare rows on top
+    banded[diagonal_rows, columns] = (np.eye(nr) - steps[:, None, None] * hessians).reshape(-1)
     for j in range(1, min(depth, count - 1) + 1):  # a_kj I, j blocks below the diagonal
-        banded[upper + j * nr, : size - j * nr] = np.repeat(coefficients[j:, j], nr)
-    return scipy.linalg.solve_banded((lower, upper), banded, -residual.reshape(-1)).reshape(count, nr)
+        banded[lower + upper + j * nr, : (count - j) * nr] = np.repeat(coefficients[j:, j], nr)
+    _, _, update, info = scipy.linalg.lapack.dgbsv(lower, upper, banded, -residual.reshape(-1),
+                                                   overwrite_ab=True, overwrite_b=True)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"singular BDF Newton matrix (dgbsv info {info})")
+    return update.reshape(count, nr)
+
+
+@functools.lru_cache(maxsize=32)
+def _diagonal_places(count: int, nr: int, offset: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns, in a LAPACK band with ``offset`` = kl + ku, of the entries (k, a, b) of
+    ``count`` diagonal blocks of size ``nr`` (flattened in that order)."""
+    a, b = np.meshgrid(np.arange(nr), np.arange(nr), indexing="ij")
+    rows = np.broadcast_to(offset + a - b, (count, nr, nr)).reshape(-1)
+    columns = (np.arange(count)[:, None, None] * nr + b).reshape(-1)
+    return rows, columns
 
 
 def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndarray, q: np.ndarray,
@@ -414,9 +419,15 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
         RedresError: The start is not admissible (H = -inf).
     """
     flow = _Flow(robot, cost, np.asarray(pose, dtype=float)[None], np.zeros(1), mode)
-    zeta = np.asarray(zeta, dtype=float)[None]
-    q, reached, value, gradient, hessian = flow.solve(zeta, np.asarray(q_guess, dtype=float)[None],
-                                                      with_hessians=True)
+    return _climb(flow, np.asarray(zeta, dtype=float), np.asarray(q_guess, dtype=float), tolerance, iterations)[:2]
+
+
+def _climb(flow: _Flow, zeta: np.ndarray, q_guess: np.ndarray, tolerance: float = 1e-10,
+           iterations: int = 200) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`maximize_at_pose` on the one pose of ``flow``; also returns H (1,) and grad H (1, Nr) there."""
+    robot = flow.robot
+    zeta = zeta[None]
+    q, reached, value, gradient, hessian = flow.solve(zeta, q_guess[None], with_hessians=True)
     if not reached[0]:
         raise RedresError(f"the cost is -inf or the pose out of reach at the start zeta = {zeta[0]}")
     span = robot.upper[robot.redundant_q] - robot.lower[robot.redundant_q]
@@ -447,7 +458,7 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
             break
         zeta, q, value, gradient, hessian = trial, q_trial, value_trial, gradient_trial, hessian_trial
         damping = max(damping / 100.0, 1e-12)
-    return zeta[0], q[0]
+    return zeta[0], q[0], value, gradient
 
 
 def _single_step_error(flow: _Flow, row: int, zeta: np.ndarray, q: np.ndarray, failure: RedresError) -> RedresError:
@@ -517,8 +528,9 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
         raise PoseUnreachable(f"{error} at t = {task.time[0]:.4f} s", pose=task.poses[0], time=task.time[0]) \
             from None
     if maximize_start:
-        zeta0, q0 = maximize_at_pose(robot, cost, task.poses[0], zeta0, q0, mode)
-    value0, gradient0 = cost.evaluate(KinematicPoints(robot, q0))
+        zeta0, q0, value0, gradient0 = _climb(_Flow(robot, cost, task.poses[:1], task.time[:1], mode), zeta0, q0)
+    else:
+        value0, gradient0 = cost.evaluate(KinematicPoints(robot, q0))
     start = _Grid(np.zeros(1, dtype=int), zeta0[None], q0[None], value0, gradient0, np.zeros((1, 0, 0)), 0, 0.0,
                   np.zeros(1))
     n = task.stages
@@ -590,7 +602,8 @@ def _hermite_configurations(flow: _Flow, times: np.ndarray, rows: np.ndarray, q:
 
 def _start_on(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """A starting iterate on the steps ``rows``: a coarser solution interpolated, else the start all along.
+    """A starting iterate on the steps ``rows``: a coarser solution interpolated, else zeta of the start
+    all along (q moved from the start's along the task to first order).
 
     The interpolation is cubic Hermite with the flow's own derivatives: zeta' = grad H and
     q' = dq/dX X' + dq/dzeta zeta'.
@@ -603,11 +616,14 @@ def _start_on(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None
         zeta (K, Nr), q (K, nq) and Hessians (K, Nr, Nr) or None.
     """
     times = flow.times[rows]
-    if solved is None:
+    if solved is None:  # q from the start's, moved by dq/dX (X - X_0)
         zeta = np.broadcast_to(start.zeta[0], (len(rows), start.zeta.shape[1])).copy()
+        pose_map = flow.robot.velocity_maps(start.q[0])[0]
+        guess = flow.robot.integrate(np.broadcast_to(start.q[0], (len(rows), start.q.shape[1])),
+                                     (flow.poses[rows] - flow.poses[0]) @ pose_map.T)
         try:
             q = flow.robot.inverse_kinematics_path(flow.poses[rows], zeta, q_start=start.q[0], mode=flow.mode,
-                                                   times=times)
+                                                   times=times, q_guess=guess)
         except RedresError as error:
             raise _StepFailed(str(error)) from None
         return zeta, q, None
