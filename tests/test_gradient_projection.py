@@ -175,3 +175,32 @@ def test_secant_update_is_symmetric_and_meets_the_secant_equation():
     np.testing.assert_allclose(updated, np.swapaxes(updated, 1, 2), atol=1e-12)
     np.testing.assert_allclose(np.einsum("kij,kj->ki", updated[:4], step[:4]), change[:4], atol=1e-12)
     np.testing.assert_array_equal(updated[4], hessians[4])
+
+
+@pytest.mark.parametrize("variant", ["2PRRR+RRR", "3PRRR"])
+def test_curvatures_are_the_second_derivatives_of_the_inverse_kinematics(variant):
+    """W = d^2 q / dzeta_i dzeta_j against central second differences of the inverse kinematics, and
+    q + V d + W[d, d] / 2 is off by O(|d|^3) (halving d divides the error by about 8; by 4 without W)."""
+    robot = load_variant(variant)
+    nr = len(robot.redundant_names)
+    pose, zeta = np.array([0.01, -0.02, 0.1]), np.linspace(0.05, -0.04, nr)
+    q = robot.inverse_kinematics(pose, zeta, mode=robot.home_mode)
+    _, _, tangents, curvatures = robot.redundancy_derivatives(q, with_curvatures=True)
+
+    def closed(offset):
+        return robot.inverse_kinematics(pose, zeta + offset, q_guess=q)
+
+    h = 1e-4
+    for i, j in np.ndindex(nr, nr):
+        e_i, e_j = h * np.eye(nr)[i], h * np.eye(nr)[j]
+        second = (closed(e_i + e_j) - closed(e_i - e_j) - closed(e_j - e_i) + closed(-e_i - e_j)) / (4 * h * h)
+        np.testing.assert_allclose(curvatures[:, i, j], second, atol=1e-5 * max(1.0, np.abs(second).max()))
+    direction = np.linspace(1.0, -0.5, nr)
+    errors = {}
+    for scale in (2e-2, 1e-2):
+        delta = scale * direction
+        first = q + tangents @ delta
+        errors[scale] = (np.abs(closed(delta) - first).max(),
+                         np.abs(closed(delta) - first - 0.5 * np.einsum("vij,i,j->v", curvatures, delta, delta)).max())
+    assert 3.0 < errors[2e-2][0] / errors[1e-2][0] < 5.0
+    assert 6.0 < errors[2e-2][1] / errors[1e-2][1] < 10.0

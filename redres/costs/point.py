@@ -32,8 +32,8 @@ class KinematicPoints:
         return self.robot.redundant(self.q)
 
     @cached_property
-    def _derivatives(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.robot.redundancy_derivatives(self.q)
+    def _derivatives(self) -> tuple[np.ndarray, ...]:
+        return self.robot.redundancy_derivatives(self.q, with_curvatures=True)
 
     @property
     def jacobian(self) -> np.ndarray:
@@ -44,6 +44,11 @@ class KinematicPoints:
     def jacobian_derivatives(self) -> np.ndarray:
         """dJ/dzeta_j at fixed pose, shape (N, redundancy, m, actuators)."""
         return self._derivatives[1]
+
+    @property
+    def curvatures(self) -> np.ndarray:
+        """d^2 q / dzeta_i dzeta_j at fixed pose, shape (N, nv, redundancy, redundancy)."""
+        return self._derivatives[3]
 
     @cached_property
     def tangents(self) -> np.ndarray:

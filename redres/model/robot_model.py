@@ -770,7 +770,7 @@ class RobotModel:
                   "det_a": np.linalg.det(a_matrix), "sigma_j": sigma_j}
         return {key: float(value[0]) for key, value in values.items()} if single else values
 
-    def redundancy_derivatives(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def redundancy_derivatives(self, q: np.ndarray, with_curvatures: bool = False) -> tuple[np.ndarray, ...]:
         r"""J and its derivatives with respect to the redundant joints at fixed pose.
 
         From the inverse kinematics' maps :math:`\Phi = dq/d(X, \zeta)`: with
@@ -780,14 +780,18 @@ class RobotModel:
         :math:`dC` the derivative of C = [K; T] (the Jacobians' time variations along
         :math:`v_j`), :math:`d\Phi = -S^{-1} dC\,\Phi` on the unknown rows, so
         :math:`dJ_\theta = -J_\theta\, dP\, J_\theta` and
-        :math:`dJ_\zeta = -(dJ_\theta Q + J_\theta\, dQ)`.
+        :math:`dJ_\zeta = -(dJ_\theta Q + J_\theta\, dQ)`; the redundant columns of
+        :math:`d\Phi` are the second derivatives of q in zeta.
 
         Args:
             q: Closed configurations, shape (..., nq).
+            with_curvatures: Also return W.
 
         Returns:
-            ``(J, dJ, V)``: J (..., m, actuators); dJ (..., redundancy, m, actuators) with
-            ``dJ[..., j, :, :] = dJ/dzeta_j``; V = dq/dzeta (..., nv, redundancy).
+            ``(J, dJ, V)`` or ``(J, dJ, V, W)``: J (..., m, actuators); dJ (..., redundancy, m,
+            actuators) with ``dJ[..., j, :, :] = dJ/dzeta_j``; V = dq/dzeta (..., nv,
+            redundancy); W = d^2 q / dzeta_i dzeta_j at fixed pose (..., nv, redundancy,
+            redundancy) [1/m or 1/rad per unit], symmetric in its last two axes.
 
         Raises:
             numpy.linalg.LinAlgError: At a singularity (the forward or inverse kinematics
@@ -800,8 +804,10 @@ class RobotModel:
         others, redundant = self._actuator_columns
         tangents = maps[:, :, m:]
         d_loops, d_task = self._jacobian_variation(states, np.swapaxes(tangents, 1, 2))
-        # d Phi on the other actuators' rows only: -(S^-1)[rows] dC Phi
-        d_maps = -((inverse[:, None, self._other_rows] @ np.concatenate([d_loops, d_task], axis=2)) @ maps[:, None])
+        # d Phi / dzeta_j = -S^-1 dC_j Phi on the unknown rows (the other actuators' rows when W is not asked for)
+        rows = slice(None) if with_curvatures else self._other_rows
+        d_unknown = -((inverse[:, None, rows] @ np.concatenate([d_loops, d_task], axis=2)) @ maps[:, None])
+        d_maps = d_unknown[:, :, self._other_rows] if with_curvatures else d_unknown
         inverse_p = np.linalg.inv(maps[:, self.actuated_v[others], :m])  # J_theta
         j_zeta = -inverse_p @ maps[:, self.actuated_v[others], m:]
         jacobian = np.empty((len(batch), m, na))
@@ -811,9 +817,12 @@ class RobotModel:
         derivatives[:, :, :, others] = d_theta
         derivatives[:, :, :, redundant] = -(d_theta @ maps[:, None, self.actuated_v[others], m:]
                                            + inverse_p[:, None] @ d_maps[:, :, :, m:])
-        if single:
-            return jacobian[0], derivatives[0], tangents[0]
-        return jacobian, derivatives, tangents
+        results = (jacobian, derivatives, tangents)
+        if with_curvatures:
+            curvatures = np.zeros((len(batch), self.model.nv, len(redundant), len(redundant)))
+            curvatures[:, self._unknown_v] = np.moveaxis(d_unknown[:, :, :, m:], 1, 3)  # [., v, i, j]: d/dzeta_j of V[., v, i]
+            results += (0.5 * (curvatures + np.swapaxes(curvatures, 2, 3)),)
+        return tuple(r[0] for r in results) if single else results
 
     @cached_property
     def _actuator_columns(self) -> tuple[np.ndarray, np.ndarray]:

@@ -40,6 +40,7 @@ import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
@@ -85,6 +86,23 @@ class _Grid:
     """Local error estimate of each step [m or rad], shape (K,)."""
 
 
+class _Evaluation(NamedTuple):
+    """Inverse kinematics and H at K redundant values (see :meth:`_Flow.solve`)."""
+
+    q: np.ndarray
+    """Closed configurations (K, nq)."""
+    reached: np.ndarray
+    """Whether each pose was reached with H finite (K,)."""
+    values: np.ndarray
+    """H (K,); -inf where not reached."""
+    gradients: np.ndarray
+    """grad H (K, Nr)."""
+    hessians: np.ndarray | None
+    """Hessians of H (K, Nr, Nr) if asked for (None if not, or where a step is singular)."""
+    motion: tuple[np.ndarray, np.ndarray] | None
+    """dq/dzeta (K, nv, Nr) and d^2 q/dzeta^2 (K, nv, Nr, Nr), where all K were reached, else None."""
+
+
 class _Flow:
     """H and its gradient along a set of task poses, evaluated at all of them at once."""
 
@@ -95,31 +113,31 @@ class _Flow:
         """Task velocities [m/s, rad/s], shape like ``poses``."""
 
     def solve(self, zeta: np.ndarray, q_guess: np.ndarray, rows: np.ndarray | None = None,
-              with_hessians: bool = False
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+              with_hessians: bool = False) -> _Evaluation:
         """Inverse kinematics and H at redundant values ``zeta`` (K, Nr) of the poses ``rows``.
 
         Args:
+            q_guess: Starts of the inverse kinematics (K, nq), e.g. from :func:`_moved`.
             with_hessians: Also the Hessians, in the same batched cost evaluation.
-
-        Returns:
-            q (K, nq), whether each pose was reached with H finite (K,), H (K,), grad H (K, Nr),
-            and the Hessians (K, Nr, Nr) if asked for (None if not, or where a step is singular).
         """
         rows = np.arange(len(self.poses)) if rows is None else rows
         q, reached = self.robot.solve_inverse_kinematics(self.poses[rows], zeta, q_guess, self.mode)
         values = np.full(len(rows), -np.inf)
         gradients = np.zeros_like(zeta)
         hessians = np.zeros(zeta.shape + zeta.shape[1:]) if with_hessians else None
+        motion = None
         if reached.any():
             points = q[reached]
             count = len(points)
             try:
                 stacked = np.vstack([points, self._shifted(points)]) if with_hessians else points
-                all_values, all_gradients = self.cost.evaluate(KinematicPoints(self.robot, stacked))
+                at = KinematicPoints(self.robot, stacked)
+                all_values, all_gradients = self.cost.evaluate(at)
                 values[reached], gradients[reached] = all_values[:count], all_gradients[:count]
                 if with_hessians:
                     hessians[reached] = self._differences(all_gradients[:count], all_gradients[count:])
+                if reached.all():
+                    motion = at.tangents[:count], at.curvatures[:count]
             except np.linalg.LinAlgError:  # a step exactly at a singularity: find it, one step at a time
                 hessians = None
                 for k in np.flatnonzero(reached):
@@ -128,7 +146,7 @@ class _Flow:
                         values[k], gradients[k] = value[0], gradient[0]
                     except np.linalg.LinAlgError:
                         continue
-        return q, reached & np.isfinite(values), values, gradients, hessians
+        return _Evaluation(q, reached & np.isfinite(values), values, gradients, hessians, motion)
 
     def hessians(self, q: np.ndarray, gradients: np.ndarray) -> np.ndarray:
         """Hessians of H in zeta (K, Nr, Nr), by forward differences of the exact gradient."""
@@ -192,17 +210,18 @@ class ReferenceMotion:
         """Starts for the inverse kinematics at redundant values ``zeta`` (n+1, Nr) of every task sample.
 
         The knots' configurations, interpolated by cubic Hermite (q' = dq/dX X' + dq/dzeta zeta'),
-        and moved by dq/dzeta (zeta - self.zeta), with dq/dzeta interpolated linearly; off by
-        O(|zeta - self.zeta|^2) and the interpolation error.
+        and moved by zeta - self.zeta along the self-motion to second order (:func:`_moved`), with
+        dq/dzeta and d^2 q/dzeta^2 interpolated linearly; off by O(|zeta - self.zeta|^3), the
+        interpolation error and its product with zeta - self.zeta.
         """
         flow, knots = self._flow, self.knots
-        tangents = flow.robot.velocity_maps(self.q_knots)[1]
+        motion = flow.robot.redundancy_derivatives(self.q_knots, with_curvatures=True)[2:]
         if len(knots) == len(flow.times):
             base = self.q_knots
         else:
             base = _hermite_configurations(flow, flow.times, knots, self.q_knots, self._slopes)
-            tangents = _interpolate(flow.times, flow.times[knots], tangents)
-        return flow.robot.integrate(base, np.einsum("kvj,kj->kv", tangents, np.asarray(zeta) - self.zeta))
+            motion = tuple(_interpolate(flow.times, flow.times[knots], part) for part in motion)
+        return _moved(flow.robot, base, np.asarray(zeta) - self.zeta, motion)
 
 
 def _lagrange_weights(nodes: np.ndarray, at: np.ndarray, derivative: bool, sizes: np.ndarray) -> np.ndarray:
@@ -313,6 +332,19 @@ def _diagonal_places(count: int, nr: int, offset: int) -> tuple[np.ndarray, np.n
     return rows, columns
 
 
+def _moved(robot: RobotModel, q: np.ndarray, delta: np.ndarray,
+           motion: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """Closed configurations ``q`` (K, nq) moved by ``delta`` (K, Nr) along the self-motion at fixed pose:
+    q + V delta + W[delta, delta] / 2 with ``motion`` = (V, W) at q (off by O(|delta|^3)), else
+    q + V delta (O(|delta|^2))."""
+    if motion is None:
+        step = np.einsum("kvj,kj->kv", robot.velocity_maps(q)[1], delta)
+    else:
+        tangents, curvatures = motion
+        step = np.einsum("kvj,kj->kv", tangents + 0.5 * np.einsum("kvij,kj->kvi", curvatures, delta), delta)
+    return robot.integrate(q, step)
+
+
 def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndarray, q: np.ndarray,
                hessians: np.ndarray | None, tolerance: float, fresh_hessians: bool,
                evaluated: tuple[np.ndarray, np.ndarray] | None = None) -> _Grid:
@@ -334,10 +366,12 @@ def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndar
     unknown = rows[known:]
     count = len(unknown)
     index = np.maximum(known + np.arange(count)[:, None] - np.arange(_ORDER + 1), 0)
+    motion = None
     if evaluated is None:
-        q, reached, values, gradients, _ = flow.solve(zeta, q, unknown)
-        if not reached.all():
-            raise flow.fail(unknown, reached, zeta)
+        at = flow.solve(zeta, q, unknown)
+        if not at.reached.all():
+            raise flow.fail(unknown, at.reached, zeta)
+        q, values, gradients, motion = at.q, at.values, at.gradients, at.motion
     else:
         values, gradients = evaluated
 
@@ -371,12 +405,11 @@ def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndar
         update = _newton_update(hessians, steps, coefficients, residual)
         if update is None:  # singular with the reused Hessians
             update = refreshed_update()
-        tangents = flow.robot.velocity_maps(q)[1]
         fraction = 1.0
         while True:
             trial = zeta + fraction * update
-            guess = flow.robot.integrate(q, np.einsum("kvj,kj->kv", tangents, fraction * update))
-            q_trial, reached, values_trial, gradients_trial, _ = flow.solve(trial, guess, unknown)
+            at = flow.solve(trial, _moved(flow.robot, q, fraction * update, motion), unknown)
+            reached, gradients_trial = at.reached, at.gradients
             trial_norm = np.abs(residual_of(trial, gradients_trial)).max() if reached.all() else np.inf
             if trial_norm < norm or fraction < _SMALLEST_STEP:
                 break
@@ -390,7 +423,7 @@ def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndar
         contraction = trial_norm / norm
         stalled = stalled + 1 if contraction > 0.9 else 0
         hessians = _secant_update(hessians, trial - zeta, gradients_trial - gradients)
-        zeta, q, values, gradients = trial, q_trial, values_trial, gradients_trial
+        zeta, q, values, gradients, motion = trial, at.q, at.values, gradients_trial, at.motion
         residual, norm = residual_of(zeta, gradients), trial_norm
         if contraction > _CONTRACTION and norm > tolerance:
             hessians, fresh = flow.hessians(q, gradients), True
@@ -427,7 +460,7 @@ def _climb(flow: _Flow, zeta: np.ndarray, q_guess: np.ndarray, tolerance: float 
     """:func:`maximize_at_pose` on the one pose of ``flow``; also returns H (1,) and grad H (1, Nr) there."""
     robot = flow.robot
     zeta = zeta[None]
-    q, reached, value, gradient, hessian = flow.solve(zeta, q_guess[None], with_hessians=True)
+    q, reached, value, gradient, hessian, motion = flow.solve(zeta, q_guess[None], with_hessians=True)
     if not reached[0]:
         raise RedresError(f"the cost is -inf or the pose out of reach at the start zeta = {zeta[0]}")
     span = robot.upper[robot.redundant_q] - robot.lower[robot.redundant_q]
@@ -445,9 +478,8 @@ def _climb(flow: _Flow, zeta: np.ndarray, q_guess: np.ndarray, tolerance: float 
             if np.abs(step).max() <= _ROUND_OFF_STEP:
                 break
             trial = np.clip(zeta + step, lower, upper)
-            guess = robot.integrate(q, (robot.velocity_maps(q)[1] @ (trial - zeta)[:, :, None])[:, :, 0])
-            q_trial, reached, value_trial, gradient_trial, hessian_trial = flow.solve(trial, guess,
-                                                                                      with_hessians=True)
+            q_trial, reached, value_trial, gradient_trial, hessian_trial, motion_trial = flow.solve(
+                trial, _moved(robot, q, trial - zeta, motion), with_hessians=True)
             if reached[0] and value_trial[0] >= value[0]:
                 improved = True
                 break
@@ -456,7 +488,7 @@ def _climb(flow: _Flow, zeta: np.ndarray, q_guess: np.ndarray, tolerance: float 
             damping *= 10.0
         if not improved:
             break
-        zeta, q, value, gradient, hessian = trial, q_trial, value_trial, gradient_trial, hessian_trial
+        zeta, q, value, gradient, hessian, motion = trial, q_trial, value_trial, gradient_trial, hessian_trial, motion_trial
         damping = max(damping / 100.0, 1e-12)
     return zeta[0], q[0], value, gradient
 
@@ -478,9 +510,11 @@ def _single_step_error(flow: _Flow, row: int, zeta: np.ndarray, q: np.ndarray, f
 
 def _interpolate(times: np.ndarray, known: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Piecewise-linear interpolation of ``values`` (K, ...) given at ``known`` times, at ``times``."""
-    flat = values.reshape(len(values), -1)
-    return np.column_stack([np.interp(times, known, column) for column in flat.T]).reshape(
-        (len(times),) + values.shape[1:])
+    index = np.clip(np.searchsorted(known, times, side="right") - 1, 0, max(len(known) - 2, 0))
+    after = np.minimum(index + 1, len(known) - 1)
+    span = np.where(after > index, known[after] - known[index], 1.0)
+    weight = np.clip((times - known[index]) / span, 0.0, 1.0).reshape((-1,) + (1,) * (values.ndim - 1))
+    return (1.0 - weight) * values[index] + weight * values[after]
 
 
 def _hermite(times: np.ndarray, known: np.ndarray, values: np.ndarray, slopes: np.ndarray) -> np.ndarray:
