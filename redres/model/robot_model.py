@@ -820,7 +820,8 @@ class RobotModel:
         results = (jacobian, derivatives, tangents)
         if with_curvatures:
             curvatures = np.zeros((len(batch), self.model.nv, len(redundant), len(redundant)))
-            curvatures[:, self._unknown_v] = np.moveaxis(d_unknown[:, :, :, m:], 1, 3)  # [., v, i, j]: d/dzeta_j of V[., v, i]
+            # [., v, i, j]: d/dzeta_j of V[., v, i]
+            curvatures[:, self._unknown_v] = np.moveaxis(d_unknown[:, :, :, m:], 1, 3)
             results += (0.5 * (curvatures + np.swapaxes(curvatures, 2, 3)),)
         return tuple(r[0] for r in results) if single else results
 

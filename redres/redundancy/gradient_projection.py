@@ -478,9 +478,8 @@ def _climb(flow: _Flow, zeta: np.ndarray, q_guess: np.ndarray, tolerance: float 
             if np.abs(step).max() <= _ROUND_OFF_STEP:
                 break
             trial = np.clip(zeta + step, lower, upper)
-            q_trial, reached, value_trial, gradient_trial, hessian_trial, motion_trial = flow.solve(
-                trial, _moved(robot, q, trial - zeta, motion), with_hessians=True)
-            if reached[0] and value_trial[0] >= value[0]:
+            at = flow.solve(trial, _moved(robot, q, trial - zeta, motion), with_hessians=True)
+            if at.reached[0] and at.values[0] >= value[0]:
                 improved = True
                 break
             if gradient[0] @ step <= _ROUND_OFF_GAIN * abs(value[0]):  # the gain is below H's round-off
@@ -488,7 +487,7 @@ def _climb(flow: _Flow, zeta: np.ndarray, q_guess: np.ndarray, tolerance: float 
             damping *= 10.0
         if not improved:
             break
-        zeta, q, value, gradient, hessian, motion = trial, q_trial, value_trial, gradient_trial, hessian_trial, motion_trial
+        zeta, q, value, gradient, hessian, motion = trial, at.q, at.values, at.gradients, at.hessians, at.motion
         damping = max(damping / 100.0, 1e-12)
     return zeta[0], q[0], value, gradient
 
