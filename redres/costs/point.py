@@ -17,11 +17,13 @@ class KinematicPoints:
     Args:
         robot: The robot.
         q: Closed configurations, shape (N, nq); one configuration (nq,) counts as N = 1.
+        curved: Also compute :attr:`curvatures` for the first ``curved`` configurations.
     """
 
-    def __init__(self, robot: RobotModel, q: np.ndarray):
+    def __init__(self, robot: RobotModel, q: np.ndarray, curved: int = 0):
         self.robot = robot
         self.q = np.atleast_2d(np.asarray(q, dtype=float))
+        self.curved = curved
 
     def __len__(self) -> int:
         return len(self.q)
@@ -33,7 +35,7 @@ class KinematicPoints:
 
     @cached_property
     def _derivatives(self) -> tuple[np.ndarray, ...]:
-        return self.robot.redundancy_derivatives(self.q, with_curvatures=True)
+        return self.robot.redundancy_derivatives(self.q, with_curvatures=self.curved)
 
     @property
     def jacobian(self) -> np.ndarray:
@@ -47,7 +49,10 @@ class KinematicPoints:
 
     @property
     def curvatures(self) -> np.ndarray:
-        """d^2 q / dzeta_i dzeta_j at fixed pose, shape (N, nv, redundancy, redundancy)."""
+        """d^2 q / dzeta_i dzeta_j at fixed pose of the first ``curved`` configurations, shape
+        (curved, nv, redundancy, redundancy)."""
+        if not self.curved:
+            raise ValueError("KinematicPoints(..., curved=k) computes the curvatures of the first k configurations")
         return self._derivatives[3]
 
     @cached_property

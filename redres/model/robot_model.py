@@ -770,7 +770,7 @@ class RobotModel:
                   "det_a": np.linalg.det(a_matrix), "sigma_j": sigma_j}
         return {key: float(value[0]) for key, value in values.items()} if single else values
 
-    def redundancy_derivatives(self, q: np.ndarray, with_curvatures: bool = False) -> tuple[np.ndarray, ...]:
+    def redundancy_derivatives(self, q: np.ndarray, with_curvatures: bool | int = False) -> tuple[np.ndarray, ...]:
         r"""J and its derivatives with respect to the redundant joints at fixed pose.
 
         From the inverse kinematics' maps :math:`\Phi = dq/d(X, \zeta)`: with
@@ -785,7 +785,8 @@ class RobotModel:
 
         Args:
             q: Closed configurations, shape (..., nq).
-            with_curvatures: Also return W.
+            with_curvatures: Also return W: True for every configuration, an int k for the
+                first k of the batch (W then has k rows).
 
         Returns:
             ``(J, dJ, V)`` or ``(J, dJ, V, W)``: J (..., m, actuators); dJ (..., redundancy, m,
@@ -804,10 +805,9 @@ class RobotModel:
         others, redundant = self._actuator_columns
         tangents = maps[:, :, m:]
         d_loops, d_task = self._jacobian_variation(states, np.swapaxes(tangents, 1, 2))
-        # d Phi / dzeta_j = -S^-1 dC_j Phi on the unknown rows (the other actuators' rows when W is not asked for)
-        rows = slice(None) if with_curvatures else self._other_rows
-        d_unknown = -((inverse[:, None, rows] @ np.concatenate([d_loops, d_task], axis=2)) @ maps[:, None])
-        d_maps = d_unknown[:, :, self._other_rows] if with_curvatures else d_unknown
+        # d Phi / dzeta_j = -S^-1 dC_j Phi: on the other actuators' rows for dJ, on all unknown rows for W
+        d_constraints = np.concatenate([d_loops, d_task], axis=2)
+        d_maps = -((inverse[:, None, self._other_rows] @ d_constraints) @ maps[:, None])
         inverse_p = np.linalg.inv(maps[:, self.actuated_v[others], :m])  # J_theta
         j_zeta = -inverse_p @ maps[:, self.actuated_v[others], m:]
         jacobian = np.empty((len(batch), m, na))
@@ -819,9 +819,10 @@ class RobotModel:
                                            + inverse_p[:, None] @ d_maps[:, :, :, m:])
         results = (jacobian, derivatives, tangents)
         if with_curvatures:
-            curvatures = np.zeros((len(batch), self.model.nv, len(redundant), len(redundant)))
-            # [., v, i, j]: d/dzeta_j of V[., v, i]
-            curvatures[:, self._unknown_v] = np.moveaxis(d_unknown[:, :, :, m:], 1, 3)
+            count = len(batch) if with_curvatures is True else int(with_curvatures)
+            d_unknown = -((inverse[:count, None] @ d_constraints[:count]) @ maps[:count, None, :, m:])
+            curvatures = np.zeros((count, self.model.nv, len(redundant), len(redundant)))
+            curvatures[:, self._unknown_v] = np.moveaxis(d_unknown, 1, 3)  # [., v, i, j]: d/dzeta_j of V[., v, i]
             results += (0.5 * (curvatures + np.swapaxes(curvatures, 2, 3)),)
         return tuple(r[0] for r in results) if single else results
 

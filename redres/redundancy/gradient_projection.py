@@ -131,7 +131,7 @@ class _Flow:
             count = len(points)
             try:
                 stacked = np.vstack([points, self._shifted(points)]) if with_hessians else points
-                at = KinematicPoints(self.robot, stacked)
+                at = KinematicPoints(self.robot, stacked, curved=count)
                 all_values, all_gradients = self.cost.evaluate(at)
                 values[reached], gradients[reached] = all_values[:count], all_gradients[:count]
                 if with_hessians:
