@@ -20,7 +20,8 @@ solved together, by Newton's method on the whole trajectory: the Jacobian is blo
 lower-banded, :math:`I - h_k G_k` on the diagonal (G: the Hessian of H in zeta, by finite
 differences of the exact gradient) and :math:`a_{kj} I` below, one banded LAPACK solve per
 iteration; every evaluation (inverse kinematics, H, its gradient) is one batched call over
-all steps. Between finite-difference refreshes (where an iteration stops contracting), each
+all steps, its inverse kinematics started from the last iterate's configurations moved to
+second order along the self-motion (:func:`_moved`). Between finite-difference refreshes (where an iteration stops contracting), each
 step's Hessian follows the iterates by a symmetric secant (Powell-symmetric-Broyden) update.
 
 The grid is a subset of the task's sample times. It starts coarse (steps of 64, then 16
