@@ -21,8 +21,9 @@ lower-banded, :math:`I - h_k G_k` on the diagonal (G: the Hessian of H in zeta, 
 differences of the exact gradient) and :math:`a_{kj} I` below, one banded LAPACK solve per
 iteration; every evaluation (inverse kinematics, H, its gradient) is one batched call over
 all steps, its inverse kinematics started from the last iterate's configurations moved to
-second order along the self-motion (:func:`_moved`). Between finite-difference refreshes (where an iteration stops contracting), each
-step's Hessian follows the iterates by a symmetric secant (Powell-symmetric-Broyden) update.
+second order along the self-motion (:func:`_moved`). Between finite-difference refreshes
+(where an iteration stops contracting), each step's Hessian follows the iterates by a
+symmetric secant (Powell-symmetric-Broyden) update.
 
 The grid is a subset of the task's sample times. It starts coarse (steps of 64, then 16
 samples: 128 and 32 ms at 2 ms samples); each step's local error is estimated from the
@@ -71,6 +72,34 @@ class _StepFailed(RedresError):
     """No BDF solution was found on a grid (from the given start)."""
 
 
+class _Maps(NamedTuple):
+    """The inverse kinematics' derivatives at K closed configurations."""
+
+    pose: np.ndarray
+    """dq/dX, shape (K, nv, m)."""
+    redundant: np.ndarray
+    """V = dq/dzeta at fixed pose, shape (K, nv, Nr)."""
+    curvature: np.ndarray
+    """W = d^2 q/dzeta_i dzeta_j at fixed pose, shape (K, nv, Nr, Nr)."""
+
+    @staticmethod
+    def at(robot: RobotModel, q: np.ndarray) -> _Maps:
+        """The maps at closed configurations ``q`` (K, nq)."""
+        pose, redundant = robot.velocity_maps(q)
+        return _Maps(pose, redundant, robot.redundancy_derivatives(q, with_curvatures=True)[3])
+
+    @staticmethod
+    def stacked(parts: list[_Maps | None]) -> _Maps | None:
+        """The maps of consecutive sets of configurations, None if one is unknown."""
+        if any(part is None for part in parts):
+            return None
+        return _Maps(*(np.concatenate(columns) for columns in zip(*parts)))
+
+    def interpolated(self, times: np.ndarray, known: np.ndarray) -> _Maps:
+        """The maps, known at ``known`` times, linearly interpolated at ``times``."""
+        return _Maps(*(_interpolate(times, known, part) for part in self))
+
+
 @dataclass
 class _Grid:
     """The BDF solution on the steps ``rows`` of a time grid (after its fixed history)."""
@@ -85,6 +114,8 @@ class _Grid:
     residual: float
     errors: np.ndarray
     """Local error estimate of each step [m or rad], shape (K,)."""
+    maps: _Maps | None = None
+    """The inverse kinematics' derivatives at the steps' configurations, if known."""
 
 
 class _Evaluation(NamedTuple):
@@ -100,8 +131,8 @@ class _Evaluation(NamedTuple):
     """grad H (K, Nr)."""
     hessians: np.ndarray | None
     """Hessians of H (K, Nr, Nr) if asked for (None if not, or where a step is singular)."""
-    motion: tuple[np.ndarray, np.ndarray] | None
-    """dq/dzeta (K, nv, Nr) and d^2 q/dzeta^2 (K, nv, Nr, Nr), where all K were reached, else None."""
+    maps: _Maps | None
+    """The inverse kinematics' derivatives at q, where all K were reached, else None."""
 
 
 class _Flow:
@@ -126,7 +157,7 @@ class _Flow:
         values = np.full(len(rows), -np.inf)
         gradients = np.zeros_like(zeta)
         hessians = np.zeros(zeta.shape + zeta.shape[1:]) if with_hessians else None
-        motion = None
+        maps = None
         if reached.any():
             points = q[reached]
             count = len(points)
@@ -138,7 +169,8 @@ class _Flow:
                 if with_hessians:
                     hessians[reached] = self._differences(all_gradients[:count], all_gradients[count:])
                 if reached.all():
-                    motion = at.tangents[:count], at.curvatures[:count]
+                    pose_maps, redundant_maps = self.robot.velocity_maps(stacked)  # as the cost's: cached
+                    maps = _Maps(pose_maps[:count], redundant_maps[:count], at.curvatures)
             except np.linalg.LinAlgError:  # a step exactly at a singularity: find it, one step at a time
                 hessians = None
                 for k in np.flatnonzero(reached):
@@ -147,7 +179,7 @@ class _Flow:
                         values[k], gradients[k] = value[0], gradient[0]
                     except np.linalg.LinAlgError:
                         continue
-        return _Evaluation(q, reached & np.isfinite(values), values, gradients, hessians, motion)
+        return _Evaluation(q, reached & np.isfinite(values), values, gradients, hessians, maps)
 
     def hessians(self, q: np.ndarray, gradients: np.ndarray) -> np.ndarray:
         """Hessians of H in zeta (K, Nr, Nr), by forward differences of the exact gradient."""
@@ -191,8 +223,8 @@ class ReferenceMotion:
     """
 
     def __init__(self, flow: _Flow, zeta: np.ndarray, knots: np.ndarray, q_knots: np.ndarray, slopes: np.ndarray,
-                 cost: np.ndarray, iterations: int, residual: float, error: float):
-        self._flow, self._slopes = flow, slopes
+                 cost: np.ndarray, iterations: int, residual: float, error: float, maps: _Maps | None = None):
+        self._flow, self._slopes, self._maps = flow, slopes, maps
         self.zeta, self.knots, self.q_knots, self.cost = zeta, knots, q_knots, cost
         self.iterations, self.residual, self.error = iterations, residual, error
 
@@ -216,13 +248,13 @@ class ReferenceMotion:
         interpolation error and its product with zeta - self.zeta.
         """
         flow, knots = self._flow, self.knots
-        motion = flow.robot.redundancy_derivatives(self.q_knots, with_curvatures=True)[2:]
+        maps = _Maps.at(flow.robot, self.q_knots) if self._maps is None else self._maps
         if len(knots) == len(flow.times):
             base = self.q_knots
         else:
-            base = _hermite_configurations(flow, flow.times, knots, self.q_knots, self._slopes)
-            motion = tuple(_interpolate(flow.times, flow.times[knots], part) for part in motion)
-        return _moved(flow.robot, base, np.asarray(zeta) - self.zeta, motion)
+            base = _hermite_configurations(flow, flow.times, knots, self.q_knots, self._slopes, maps)
+            maps = maps.interpolated(flow.times, flow.times[knots])
+        return _moved(flow.robot, base, np.asarray(zeta) - self.zeta, maps)
 
 
 def _lagrange_weights(nodes: np.ndarray, at: np.ndarray, derivative: bool, sizes: np.ndarray) -> np.ndarray:
@@ -333,16 +365,14 @@ def _diagonal_places(count: int, nr: int, offset: int) -> tuple[np.ndarray, np.n
     return rows, columns
 
 
-def _moved(robot: RobotModel, q: np.ndarray, delta: np.ndarray,
-           motion: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+def _moved(robot: RobotModel, q: np.ndarray, delta: np.ndarray, maps: _Maps | None = None) -> np.ndarray:
     """Closed configurations ``q`` (K, nq) moved by ``delta`` (K, Nr) along the self-motion at fixed pose:
-    q + V delta + W[delta, delta] / 2 with ``motion`` = (V, W) at q (off by O(|delta|^3)), else
+    q + V delta + W[delta, delta] / 2 with the ``maps`` at q (off by O(|delta|^3)), else
     q + V delta (O(|delta|^2))."""
-    if motion is None:
+    if maps is None:
         step = np.einsum("kvj,kj->kv", robot.velocity_maps(q)[1], delta)
     else:
-        tangents, curvatures = motion
-        step = np.einsum("kvj,kj->kv", tangents + 0.5 * np.einsum("kvij,kj->kvi", curvatures, delta), delta)
+        step = np.einsum("kvj,kj->kv", maps.redundant + 0.5 * np.einsum("kvij,kj->kvi", maps.curvature, delta), delta)
     return robot.integrate(q, step)
 
 
@@ -367,12 +397,12 @@ def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndar
     unknown = rows[known:]
     count = len(unknown)
     index = np.maximum(known + np.arange(count)[:, None] - np.arange(_ORDER + 1), 0)
-    motion = None
+    maps = None
     if evaluated is None:
         at = flow.solve(zeta, q, unknown)
         if not at.reached.all():
             raise flow.fail(unknown, at.reached, zeta)
-        q, values, gradients, motion = at.q, at.values, at.gradients, at.motion
+        q, values, gradients, maps = at.q, at.values, at.gradients, at.maps
     else:
         values, gradients = evaluated
 
@@ -409,7 +439,7 @@ def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndar
         fraction = 1.0
         while True:
             trial = zeta + fraction * update
-            at = flow.solve(trial, _moved(flow.robot, q, fraction * update, motion), unknown)
+            at = flow.solve(trial, _moved(flow.robot, q, fraction * update, maps), unknown)
             reached, gradients_trial = at.reached, at.gradients
             trial_norm = np.abs(residual_of(trial, gradients_trial)).max() if reached.all() else np.inf
             if trial_norm < norm or fraction < _SMALLEST_STEP:
@@ -424,7 +454,7 @@ def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndar
         contraction = trial_norm / norm
         stalled = stalled + 1 if contraction > 0.9 else 0
         hessians = _secant_update(hessians, trial - zeta, gradients_trial - gradients)
-        zeta, q, values, gradients, motion = trial, at.q, at.values, gradients_trial, at.motion
+        zeta, q, values, gradients, maps = trial, at.q, at.values, gradients_trial, at.maps
         residual, norm = residual_of(zeta, gradients), trial_norm
         if contraction > _CONTRACTION and norm > tolerance:
             hessians, fresh = flow.hessians(q, gradients), True
@@ -433,7 +463,7 @@ def _solve_bdf(flow: _Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndar
     if fresh_hessians and not fresh:
         hessians = flow.hessians(q, gradients)
     errors = _error_estimates(times, np.vstack([history, zeta]), known)
-    return _Grid(unknown, zeta, q, values, gradients, hessians, iterations, float(norm), errors)
+    return _Grid(unknown, zeta, q, values, gradients, hessians, iterations, float(norm), errors, maps)
 
 
 def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.ndarray, q_guess: np.ndarray,
@@ -457,11 +487,12 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
 
 
 def _climb(flow: _Flow, zeta: np.ndarray, q_guess: np.ndarray, tolerance: float = 1e-10,
-           iterations: int = 200) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`maximize_at_pose` on the one pose of ``flow``; also returns H (1,) and grad H (1, Nr) there."""
+           iterations: int = 200) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, _Maps | None]:
+    """:func:`maximize_at_pose` on the one pose of ``flow``; also returns H (1,), grad H (1, Nr) and
+    the inverse kinematics' maps there."""
     robot = flow.robot
     zeta = zeta[None]
-    q, reached, value, gradient, hessian, motion = flow.solve(zeta, q_guess[None], with_hessians=True)
+    q, reached, value, gradient, hessian, maps = flow.solve(zeta, q_guess[None], with_hessians=True)
     if not reached[0]:
         raise RedresError(f"the cost is -inf or the pose out of reach at the start zeta = {zeta[0]}")
     span = robot.upper[robot.redundant_q] - robot.lower[robot.redundant_q]
@@ -479,7 +510,7 @@ def _climb(flow: _Flow, zeta: np.ndarray, q_guess: np.ndarray, tolerance: float 
             if np.abs(step).max() <= _ROUND_OFF_STEP:
                 break
             trial = np.clip(zeta + step, lower, upper)
-            at = flow.solve(trial, _moved(robot, q, trial - zeta, motion), with_hessians=True)
+            at = flow.solve(trial, _moved(robot, q, trial - zeta, maps), with_hessians=True)
             if at.reached[0] and at.values[0] >= value[0]:
                 improved = True
                 break
@@ -488,9 +519,9 @@ def _climb(flow: _Flow, zeta: np.ndarray, q_guess: np.ndarray, tolerance: float 
             damping *= 10.0
         if not improved:
             break
-        zeta, q, value, gradient, hessian, motion = trial, at.q, at.values, at.gradients, at.hessians, at.motion
+        zeta, q, value, gradient, hessian, maps = trial, at.q, at.values, at.gradients, at.hessians, at.maps
         damping = max(damping / 100.0, 1e-12)
-    return zeta[0], q[0], value, gradient
+    return zeta[0], q[0], value, gradient, maps
 
 
 def _single_step_error(flow: _Flow, row: int, zeta: np.ndarray, q: np.ndarray, failure: RedresError) -> RedresError:
@@ -562,11 +593,13 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
         raise PoseUnreachable(f"{error} at t = {task.time[0]:.4f} s", pose=task.poses[0], time=task.time[0]) \
             from None
     if maximize_start:
-        zeta0, q0, value0, gradient0 = _climb(_Flow(robot, cost, task.poses[:1], task.time[:1], mode), zeta0, q0)
+        zeta0, q0, value0, gradient0, maps0 = _climb(_Flow(robot, cost, task.poses[:1], task.time[:1], mode),
+                                                     zeta0, q0)
     else:
         value0, gradient0 = cost.evaluate(KinematicPoints(robot, q0))
+        maps0 = None
     start = _Grid(np.zeros(1, dtype=int), zeta0[None], q0[None], value0, gradient0, np.zeros((1, 0, 0)), 0, 0.0,
-                  np.zeros(1))
+                  np.zeros(1), _Maps.at(robot, q0[None]) if maps0 is None else maps0)
     n = task.stages
     strides = [stride for stride in _STRIDES if stride < n] or [n]
     solved: _Grid | None = None
@@ -600,7 +633,8 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
     knots, zetas, configurations, slopes = _with_start(start, solved)
     zeta = zetas if len(knots) == n + 1 else _hermite(task.time, task.time[knots], zetas, slopes)
     return ReferenceMotion(flow, zeta, knots, configurations, slopes, np.concatenate([value0, solved.values]),
-                           solved.iterations, solved.residual, float(solved.errors.max()))
+                           solved.iterations, solved.residual, float(solved.errors.max()),
+                           _Maps.stacked([start.maps, solved.maps]))
 
 
 def _split(rows: np.ndarray, lengths: np.ndarray, coarse: np.ndarray, excess: np.ndarray) -> np.ndarray:
@@ -622,14 +656,15 @@ def _with_start(start: _Grid, solved: _Grid) -> tuple[np.ndarray, ...]:
 
 
 def _hermite_configurations(flow: _Flow, times: np.ndarray, rows: np.ndarray, q: np.ndarray,
-                            gradients: np.ndarray) -> np.ndarray:
+                            gradients: np.ndarray, maps: _Maps | None = None) -> np.ndarray:
     """Configurations at ``times`` by cubic Hermite interpolation between the solved ``rows``, with
-    q' = dq/dX X' + dq/dzeta zeta' (zeta' = grad H); the nearest solved one where nq != nv."""
+    q' = dq/dX X' + dq/dzeta zeta' (zeta' = grad H; the ``maps`` at q if known); the nearest
+    solved one where nq != nv."""
     robot, known_times = flow.robot, flow.times[rows]
     if robot.model.nq != robot.model.nv:
         nearest = np.clip(np.searchsorted(known_times, times), 0, len(rows) - 1)
         return q[nearest]
-    pose_maps, redundant_maps = robot.velocity_maps(q)
+    pose_maps, redundant_maps = robot.velocity_maps(q) if maps is None else maps[:2]
     velocity = pose_maps @ flow.rates[rows][:, :, None] + redundant_maps @ gradients[:, :, None]
     return _hermite(times, known_times, q, velocity[:, :, 0])
 
@@ -663,7 +698,7 @@ def _start_on(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None
         return zeta, q, None
     known, zetas, configurations, slopes = _with_start(start, solved)
     zeta = _hermite(times, flow.times[known], zetas, slopes)
-    q = _hermite_configurations(flow, times, known, configurations, slopes)
+    q = _hermite_configurations(flow, times, known, configurations, slopes, _Maps.stacked([start.maps, solved.maps]))
     return zeta, q, _interpolate(times, flow.times[solved.rows], solved.hessians)
 
 
@@ -686,6 +721,7 @@ def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, to
     guide = None if solved is None else _start_on(flow, rows[1:], start, solved)[0]
     done, size = 0, _WINDOW
     iterations, residual = 0, 0.0
+    maps: list[_Maps | None] = []  # per window, in order
     while done < count:
         size = min(size, count - done)
         known = min(_ORDER, done + 1)  # the BDF history: the steps before the window
@@ -709,10 +745,12 @@ def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, to
             size //= 2
             continue
         chunk = slice(done, done + size)
+        maps.append(part.maps)
         zeta_all[1 + done: 1 + done + size], q_all[1 + done: 1 + done + size] = part.zeta, part.q
         values[chunk], gradients[chunk], hessians[chunk], errors[chunk] = (part.values, part.gradients,
                                                                          part.hessians, part.errors)
         iterations, residual = iterations + part.iterations, max(residual, part.residual)
         done += size
         size = min(2 * size, _WINDOW)
-    return _Grid(rows[1:], zeta_all[1:], q_all[1:], values, gradients, hessians, iterations, residual, errors)
+    return _Grid(rows[1:], zeta_all[1:], q_all[1:], values, gradients, hessians, iterations, residual, errors,
+                 _Maps.stacked(maps))
