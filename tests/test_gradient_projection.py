@@ -204,3 +204,22 @@ def test_curvatures_are_the_second_derivatives_of_the_inverse_kinematics(variant
                          np.abs(closed(delta) - first - 0.5 * np.einsum("vij,i,j->v", curvatures, delta, delta)).max())
     assert 3.0 < errors[2e-2][0] / errors[1e-2][0] < 5.0
     assert 6.0 < errors[2e-2][1] / errors[1e-2][1] < 10.0
+
+
+def test_configuration_guesses_move_to_second_order():
+    """Guesses at zeta_r + d (|d| <= 2 mm, as the smoothing moves it) are as close to the closed
+    configurations as the guesses at zeta_r itself (the knots' interpolation), to 2e-6 m; a move
+    to first order, even from the exact configurations at zeta_r, is over 2e-5 m off."""
+    robot = load_variant("3PRRR")
+    time, samples = quintic_segments(np.array([[0, 0, 0], [0.03, -0.02, 0.2]]), np.array([1.0]), 0.002)
+    task = Task("guesses", ("x", "y", "rz"), time, samples, 0.002)
+    reference = gradient_projection(robot, build_cost(robot, PAPER_WEIGHTS), task)
+    assert len(reference.knots) < len(time) / 4  # the guesses interpolate between knots
+    interpolation = np.abs(reference.configuration_guesses(reference.zeta) - reference.q).max()
+    delta = 2e-3 * np.sin(np.linspace(0.0, 6.0, len(time)))[:, None] * np.array([1.0, -0.7, 0.5])
+    zeta = reference.zeta + delta
+    guesses = reference.configuration_guesses(zeta)
+    closed = robot.inverse_kinematics_path(task.poses, zeta, q_guess=guesses)
+    first_order = reference.q + np.einsum("kvj,kj->kv", robot.velocity_maps(reference.q)[1], delta)
+    assert np.abs(guesses - closed).max() <= interpolation + 2e-6  # measured: 8.0e-7, interpolation 2.6e-7
+    assert np.abs(first_order - closed).max() > 2e-5  # measured: 4.1e-5, the move's second order counts
