@@ -223,3 +223,69 @@ def test_configuration_guesses_move_to_second_order():
     first_order = reference.q + np.einsum("kvj,kj->kv", robot.velocity_maps(reference.q)[1], delta)
     assert np.abs(guesses - closed).max() <= interpolation + 2e-6  # measured: 8.0e-7, interpolation 2.6e-7
     assert np.abs(first_order - closed).max() > 2e-5  # measured: 4.1e-5, the move's second order counts
+
+
+def _task_flow(robot, cost, waypoints, durations, times, zeta0, q0):
+    """zeta' = grad H along quintic segments between ``waypoints``, by scipy's Radau (stiff, adaptive
+    steps far below the task's 2 ms where the flow is fast), the poses from the quintics themselves."""
+    waypoints, durations = np.asarray(waypoints, dtype=float), np.asarray(durations, dtype=float)
+    ends = np.cumsum(durations)
+    last = {"q": q0}
+
+    def right_side(t, zeta):
+        segment = min(int(np.searchsorted(ends, t, side="right")), len(durations) - 1)
+        tau = (t - (ends[segment] - durations[segment])) / durations[segment]
+        blend = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        pose = waypoints[segment] + (waypoints[segment + 1] - waypoints[segment]) * blend
+        last["q"] = robot.inverse_kinematics(pose, zeta, q_guess=last["q"], mode=robot.home_mode)
+        return _at(cost, robot, last["q"])[1]
+
+    solution = scipy.integrate.solve_ivp(right_side, (0.0, ends[-1]), zeta0, method="Radau", t_eval=times,
+                                         rtol=1e-8, atol=1e-10)
+    assert solution.success
+    return solution.y.T
+
+
+@pytest.fixture(scope="module")
+def prrr_2rrr():
+    robot = load_variant("PRRR+2RRR")
+    return robot, build_cost(robot, PAPER_WEIGHTS)
+
+
+def test_march_follows_the_flow_where_a_coarse_grid_took_a_spurious_root(prrr_2rrr):
+    """A coarse grid's BDF steps can land on a spurious root (a step's implicit equation has several
+    where H is not concave); marched from that solution, the task's grid stayed on it (0.036 m off the
+    flow for 0.1 s, found by a random search against Radau). Windows whose estimates betray it are
+    solved again from zeta held still."""
+    robot, cost = prrr_2rrr
+    waypoints = [[-0.02, -0.09, np.radians(-5.0)], [-0.04146694, -0.12690889, -0.31812396],
+                 [-0.01557899, -0.07904155, -0.19238607]]
+    durations = [0.8, 1.0]
+    task = _task(waypoints, durations)
+    reference = gradient_projection(robot, cost, task)
+    np.testing.assert_array_equal(reference.knots, np.arange(task.stages + 1))  # the march did run
+    exact = _task_flow(robot, cost, waypoints, durations, task.time, reference.zeta[0], reference.q[0])
+    assert np.abs(reference.zeta - exact).max() < 1e-5  # [m]: 2.6e-6 measured
+    assert reference.error < 1e-5
+
+
+def test_a_step_across_which_the_flow_jumps_is_taken_as_a_proximal_step(prrr_2rrr):
+    """Where a local maximum of H vanishes, the carriage's flow jumps 0.06 m to the next maximum, by the
+    stroke barrier, in well under the task's 2 ms. No Newton iteration from the step before finds that
+    step's root; the maximiser of H - |zeta - c|^2 / (2 h) does. Against Radau: the samples after the jump
+    are back on the flow; within a sample of it they are off (the implicit step sees the next pose, where
+    the maximum is gone, and jumps a sample early), and the error estimate flags it."""
+    robot, cost = prrr_2rrr
+    waypoints, durations = [[-0.02, -0.09, -0.0873], [-0.0353, -0.1046, -0.3337], [-0.0462, -0.128, 0.1162]], [0.4, 0.8]
+    task = _task(waypoints, durations)
+    reference = gradient_projection(robot, cost, task)
+    exact = _task_flow(robot, cost, waypoints, durations, task.time, reference.zeta[0], reference.q[0])
+    jumps = np.flatnonzero(np.abs(np.diff(exact[:, 0])) > 0.02)
+    assert len(jumps) == 1  # Radau's samples straddle one jump of the flow, of 0.06 m
+    error = np.abs(reference.zeta - exact)[:, 0]
+    off = np.flatnonzero(error > 1e-4)
+    assert set(off) <= {jumps[0] - 1, jumps[0], jumps[0] + 1}  # within 2 ms of the jump
+    assert error[jumps[0] + 2:].max() < 1e-5  # [m]: back on the flow after it
+    assert reference.error > 1e-3  # the estimate flags the jump, far above the 1e-6 asked (1.4e-2; 4.3e-2 off)
+    for k in range(task.stages + 1)[::50]:
+        np.testing.assert_allclose(robot.pose(reference.q[k]), task.poses[k], atol=1e-10)

@@ -487,34 +487,50 @@ def maximize_at_pose(robot: RobotModel, cost: Cost, pose: np.ndarray, zeta: np.n
 
 
 def _climb(flow: _Flow, zeta: np.ndarray, q_guess: np.ndarray, tolerance: float = 1e-10,
-           iterations: int = 200) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, _Maps | None]:
+           iterations: int = 200, anchor: tuple[np.ndarray, float] | None = None
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, _Maps | None]:
     """:func:`maximize_at_pose` on the one pose of ``flow``; also returns H (1,), grad H (1, Nr) and
-    the inverse kinematics' maps there."""
+    the inverse kinematics' maps there.
+
+    With an ``anchor`` (centre c (Nr,), step h [s]) it maximises H(zeta) - |zeta - c|^2 / (2 h)
+    instead, whose stationary points are the roots of the one-step BDF equation
+    zeta - c - h grad H(zeta) = 0 (c: minus the history terms): a step of the flow as a
+    proximal step, which picks the root that the ascent from ``zeta`` reaches where the
+    equation has several; ``tolerance`` then bounds that residual."""
     robot = flow.robot
     zeta = zeta[None]
     q, reached, value, gradient, hessian, maps = flow.solve(zeta, q_guess[None], with_hessians=True)
     if not reached[0]:
         raise RedresError(f"the cost is -inf or the pose out of reach at the start zeta = {zeta[0]}")
+    centre, step_size = (zeta[0], np.inf) if anchor is None else anchor
+    if anchor is not None:
+        tolerance /= step_size
+
+    def objective(z: np.ndarray, h_value: np.ndarray, h_gradient: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        offset = z - centre
+        return h_value - 0.5 * (offset**2).sum(1) / step_size, h_gradient - offset / step_size
+
     span = robot.upper[robot.redundant_q] - robot.lower[robot.redundant_q]
     lower, upper = robot.lower[robot.redundant_q] + 1e-6 * span, robot.upper[robot.redundant_q] - 1e-6 * span
     damping = 1.0
     for _ in range(iterations):
-        if np.abs(gradient).max() <= tolerance:
+        f_value, f_gradient = objective(zeta, value, gradient)
+        if np.abs(f_gradient).max() <= tolerance:
             break
-        hessian = (flow.hessians(q, gradient) if hessian is None else hessian)[0]
+        hessian = (flow.hessians(q, gradient) if hessian is None else hessian)[0] - np.eye(zeta.shape[1]) / step_size
         scale = max(np.abs(np.linalg.eigvalsh(hessian)).max(), 1e-12)
         improved = False
         while damping < 1e12:
             shift = max(np.linalg.eigvalsh(hessian).max(), 0.0) + damping * scale
-            step = np.linalg.solve(shift * np.eye(len(hessian)) - hessian, gradient[0])
+            step = np.linalg.solve(shift * np.eye(len(hessian)) - hessian, f_gradient[0])
             if np.abs(step).max() <= _ROUND_OFF_STEP:
                 break
             trial = np.clip(zeta + step, lower, upper)
             at = flow.solve(trial, _moved(robot, q, trial - zeta, maps), with_hessians=True)
-            if at.reached[0] and at.values[0] >= value[0]:
+            if at.reached[0] and objective(trial, at.values, at.gradients)[0][0] >= f_value[0]:
                 improved = True
                 break
-            if gradient[0] @ step <= _ROUND_OFF_GAIN * abs(value[0]):  # the gain is below H's round-off
+            if f_gradient[0] @ step <= _ROUND_OFF_GAIN * abs(f_value[0]):  # the gain is below H's round-off
                 break
             damping *= 10.0
         if not improved:
@@ -616,7 +632,7 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
                                 fresh_hessians=bool(strides))  # a finer grid follows: fresh Hessians start it
         except _StepFailed:
             rows = np.arange(1, n + 1)
-            solved = _march(flow, np.arange(n + 1), start, solved, tolerance)
+            solved = _march(flow, np.arange(n + 1), start, solved, tolerance, accuracy)
             strides = []
         lengths = np.diff(np.append(0, rows))
         coarse = (solved.errors > accuracy) & (lengths > 1)  # steps to split
@@ -702,11 +718,19 @@ def _start_on(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None
     return zeta, q, _interpolate(times, flow.times[solved.rows], solved.hessians)
 
 
-def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, tolerance: float) -> _Grid:
+def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, tolerance: float,
+           accuracy: float) -> _Grid:
     """Solve a grid window after window, each after the steps before (halving a window that fails).
 
     Slower than one Newton over the whole grid, but it follows the flow where a coarser
     grid's solution is no guide (a step of the coarse grid jumped where the flow does not).
+    A window starts from the coarser solution if there is one; where that solution's error
+    estimates exceed ``accuracy`` it may be a spurious root of the BDF equations that the
+    coarse solution led to (their steps are implicit equations with several roots where H is
+    not concave), so the window is solved again from zeta held still, and that solution is
+    kept. A single step that has no solution from either
+    start (the flow jumps within it, e.g. where a local maximum of H vanishes) is marched in
+    proximal step (:func:`_proximal_step`), and the BDF restarts at order 1 after it.
 
     Args:
         rows: The grid, from the start's row 0.
@@ -719,14 +743,15 @@ def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, to
     values, gradients = np.empty(count), np.empty((count, nr))
     hessians, errors = np.empty((count, nr, nr)), np.empty(count)
     guide = None if solved is None else _start_on(flow, rows[1:], start, solved)[0]
-    done, size = 0, _WINDOW
+    done, size, first = 0, _WINDOW, 0  # first: the first step of the BDF history
     iterations, residual = 0, 0.0
     maps: list[_Maps | None] = []  # per window, in order
     while done < count:
         size = min(size, count - done)
-        known = min(_ORDER, done + 1)  # the BDF history: the steps before the window
+        known = min(_ORDER, done + 1 - first)  # the BDF history: the steps before the window
         window = rows[done + 1 - known: done + size + 1]
         zeta_start, q_start = zeta_all[done], q_all[done]
+        part: _Grid | None = None
         for guided in ((True, False) if guide is not None else (False,)):
             # the coarser solution, moved to start where this window starts; else zeta held still
             guess = (guide[done: done + size] - (guide[done - 1] if done else start.zeta[0]) + zeta_start
@@ -734,16 +759,20 @@ def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, to
             try:
                 q_guess = flow.robot.inverse_kinematics_path(flow.poses[window[known:]], guess, q_start=q_start,
                                                              mode=flow.mode, times=flow.times[window[known:]])
-                part = _solve_bdf(flow, window, zeta_all[done + 1 - known: done + 1], guess, q_guess, None,
-                                  tolerance, fresh_hessians=False)
-                break
+                candidate = _solve_bdf(flow, window, zeta_all[done + 1 - known: done + 1], guess, q_guess, None,
+                                       tolerance, fresh_hessians=False)
             except RedresError as error:  # _StepFailed, or the start of the window out of reach
                 failure = error
-        else:
-            if size == 1:
-                raise _single_step_error(flow, window[-1], zeta_start, q_start, failure) from None
+                continue
+            if not guided or candidate.errors.max() <= accuracy:
+                part = candidate
+                break
+        if part is None and size > 1:
             size //= 2
             continue
+        if part is None:
+            part = _proximal_step(flow, window, zeta_all[done + 1 - known: done + 1], q_start, tolerance, failure)
+            first = done + 1
         chunk = slice(done, done + size)
         maps.append(part.maps)
         zeta_all[1 + done: 1 + done + size], q_all[1 + done: 1 + done + size] = part.zeta, part.q
@@ -754,3 +783,29 @@ def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, to
         size = min(2 * size, _WINDOW)
     return _Grid(rows[1:], zeta_all[1:], q_all[1:], values, gradients, hessians, iterations, residual, errors,
                  _Maps.stacked(maps))
+
+
+
+def _proximal_step(flow: _Flow, rows: np.ndarray, history: np.ndarray, q: np.ndarray, tolerance: float,
+                   failure: RedresError) -> _Grid:
+    """The one BDF step to pose ``rows[-1]`` after the known ``history`` (zeta at rows[:-1]), for a
+    step whose Newton iterations from the last known zeta find no root: the maximiser of
+    H - |zeta - c|^2 / (2 h) that the ascent from there reaches (:func:`_climb` with an anchor),
+    polished by Newton on the step's equation.
+
+    Args:
+        q: The configuration at the last known step, the start of the inverse kinematics.
+        failure: Why Newton failed, raised if the proximal step fails too.
+
+    Raises:
+        RedresError: No root of the step's equation (names the time).
+    """
+    coefficients, steps = _bdf_coefficients(flow.times[rows], len(history))
+    centre = -np.einsum("j,jr->r", coefficients[0, 1:len(history) + 1], history[::-1])
+    row = rows[-1]
+    at_pose = _Flow(flow.robot, flow.cost, flow.poses[row:row + 1], flow.times[row:row + 1], flow.mode)
+    try:
+        zeta, q_step = _climb(at_pose, history[-1], q, tolerance, anchor=(centre, steps[0]))[:2]
+        return _solve_bdf(flow, rows, history, zeta[None], q_step[None], None, tolerance, fresh_hessians=False)
+    except RedresError:
+        raise _single_step_error(flow, row, history[-1], q, failure) from None
