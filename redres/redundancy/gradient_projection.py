@@ -643,6 +643,11 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
         if not coarse.any():
             break
         rows = _split(rows, lengths, coarse, solved.errors / accuracy)
+    if len(rows) < n and (solved.errors > accuracy).any():
+        # steps as short as the task's miss the accuracy: the flow jumps there, or the coarse grids led
+        # to a spurious root of the BDF equations; the march tells them apart
+        rows = np.arange(1, n + 1)
+        solved = _march(flow, np.append(0, rows), start, solved, tolerance, accuracy)
     if solved.residual > tolerance:
         solved = _solve_bdf(flow, np.append(0, rows), zeta0[None], solved.zeta, solved.q, solved.hessians,
                             tolerance, fresh_hessians=False, evaluated=(solved.values, solved.gradients))
