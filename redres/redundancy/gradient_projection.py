@@ -32,7 +32,10 @@ distance between the solution and the polynomial extrapolation of the steps befo
 split until none is. The solution is then interpolated on the task's samples (cubic
 Hermite, with :math:`\dot\zeta = \nabla H`); their configurations are closed by the
 inverse kinematics when asked for. Where a coarse step cannot follow the flow (it jumps,
-or has no solution), the task's own grid is marched window by window.
+or has no solution), or one-sample steps of a refined grid still miss the accuracy, the
+task's own grid is marched window by window (:func:`_march`: it guards against spurious
+roots of the BDF equations and takes a step across which the flow jumps as a proximal
+step).
 """
 
 from __future__ import annotations
@@ -733,9 +736,9 @@ def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, to
     estimates exceed ``accuracy`` it may be a spurious root of the BDF equations that the
     coarse solution led to (their steps are implicit equations with several roots where H is
     not concave), so the window is solved again from zeta held still, and that solution is
-    kept. A single step that has no solution from either
-    start (the flow jumps within it, e.g. where a local maximum of H vanishes) is marched in
-    proximal step (:func:`_proximal_step`), and the BDF restarts at order 1 after it.
+    kept. A single step that has no solution from either start (the flow jumps within it,
+    e.g. where a local maximum of H vanishes) is taken as a proximal step
+    (:func:`_proximal_step`), and the BDF restarts at order 1 after it.
 
     Args:
         rows: The grid, from the start's row 0.
@@ -788,7 +791,6 @@ def _march(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None, to
         size = min(2 * size, _WINDOW)
     return _Grid(rows[1:], zeta_all[1:], q_all[1:], values, gradients, hessians, iterations, residual, errors,
                  _Maps.stacked(maps))
-
 
 
 def _proximal_step(flow: _Flow, rows: np.ndarray, history: np.ndarray, q: np.ndarray, tolerance: float,
