@@ -59,7 +59,7 @@ from ..tasks import Task
 _STRIDES = (64, 16)  # the first time grids, in task steps: each solution starts the next grid
 _ORDER = 4  # the largest BDF order
 _START_TOLERANCE = 1e-5  # [m or rad] residual left on a grid that only starts the next one
-_ESTIMATE_TOLERANCE = 0.01  # ... and, relative to the accuracy, on one whose error estimates decide
+_ESTIMATE_TOLERANCE = 0.1  # ... and, relative to the accuracy, on one whose error estimates decide
 _MOST_PIECES = 4  # a step of the grid is split in at most this many (step ratios stay <= 4)
 _WINDOW = 64  # steps per window where the finest grid is marched window after window
 _HESSIAN_STEP = 1e-6  # [m or rad] finite-difference step of the Hessian
