@@ -32,10 +32,9 @@ distance between the solution and the polynomial extrapolation of the steps befo
 split until none is. The solution is then interpolated on the task's samples (cubic
 Hermite, with :math:`\dot\zeta = \nabla H`); their configurations are closed by the
 inverse kinematics when asked for. Where a coarse step cannot follow the flow (it jumps,
-or has no solution), or one-sample steps of a refined grid still miss the accuracy, the
-task's own grid is marched window by window (:func:`_march`: it guards against spurious
-roots of the BDF equations and takes a step across which the flow jumps as a proximal
-step).
+or has no solution), the task's own grid is marched window by window (:func:`_march`: it
+guards against spurious roots of the BDF equations and takes a step across which the flow
+jumps as a proximal step).
 """
 
 from __future__ import annotations
@@ -646,11 +645,6 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
         if not coarse.any():
             break
         rows = _split(rows, lengths, coarse, solved.errors / accuracy)
-    if len(rows) < n and (solved.errors > accuracy).any():
-        # steps as short as the task's miss the accuracy: the flow jumps there, or the coarse grids led
-        # to a spurious root of the BDF equations; the march tells them apart
-        rows = np.arange(1, n + 1)
-        solved = _march(flow, np.append(0, rows), start, solved, tolerance, accuracy)
     if solved.residual > tolerance:
         solved = _solve_bdf(flow, np.append(0, rows), zeta0[None], solved.zeta, solved.q, solved.hessians,
                             tolerance, fresh_hessians=False, evaluated=(solved.values, solved.gradients))
