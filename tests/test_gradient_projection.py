@@ -4,13 +4,15 @@ estimates its error honestly, climbs H, and starts at a maximum."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import scipy.integrate
 import scipy.optimize
 
 from redres.costs import PAPER_WEIGHTS, KinematicPoints, build_cost
-from redres.exceptions import ConfigError
+from redres.exceptions import ConfigError, RedresError
 from redres.redundancy import gradient_projection, maximize_at_pose
 from redres.tasks import Task, quintic_segments
 
@@ -289,3 +291,36 @@ def test_a_step_across_which_the_flow_jumps_is_taken_as_a_proximal_step(prrr_2rr
     assert reference.error > 1e-3  # the estimate flags the jump, far above the 1e-6 asked (1.4e-2; 4.3e-2 off)
     for k in range(task.stages + 1)[::50]:
         np.testing.assert_allclose(robot.pose(reference.q[k]), task.poses[k], atol=1e-10)
+
+
+def test_a_flow_that_reaches_a_ridge_of_h1_fails_naming_it():
+    """H1 = -sigma_1 / (sigma_2 sigma_3) is not differentiable where sigma_1 = sigma_2, and
+    maximising the isotropy of J seeks such ridges. On this task (found by a random search) the
+    flow of the 3PRRR reaches one at t = 0.54 s: no BDF step exists there, and the error names
+    the time and the ridge. The ridge is checked independently: from the zeta where the
+    message says the flow got, Nelder-Mead on the singular values of A^-1 B finds the
+    singular values meeting at that pose, and the cost's kink test agrees."""
+    robot = load_variant("3PRRR")
+    cost = build_cost(robot, PAPER_WEIGHTS)
+    waypoints = [[-0.02, -0.09, np.radians(-5.0)], [-0.05732948, -0.13759190, -0.08981353],
+                 [0.01434948, -0.09709194, 0.13026663]]
+    task = _task(waypoints, [0.6, 0.4])
+    with pytest.raises(RedresError, match=r"t = 0\.5\d+ s.*two largest singular values of J meet") as info:
+        gradient_projection(robot, cost, task)
+    message = str(info.value)
+    time = float(re.search(r"t = ([0-9.]+) s", message).group(1))
+    zeta = np.array(re.search(r"zeta = \[([^\]]+)\]", message).group(1).split(), dtype=float)
+    pose = task.poses[int(round(time / task.dt))]
+
+    def gap(z):
+        singular = np.linalg.svd(robot.jacobian(robot.inverse_kinematics(pose, z, mode=robot.home_mode)),
+                                 compute_uv=False)
+        return (singular[0] - singular[1]) / singular[0]
+
+    assert gap(zeta) < 0.05  # the message's zeta (4 digits) is near the ridge
+    ridge = scipy.optimize.minimize(gap, zeta, method="Nelder-Mead", options={"xatol": 1e-9, "fatol": 1e-12}).x
+    assert np.abs(ridge - zeta).max() < 1e-3 and gap(ridge) < 1e-5
+    at_ridge = KinematicPoints(robot, robot.inverse_kinematics(pose, ridge, mode=robot.home_mode)[None])
+    assert "singular values of J meet" in cost.kink(at_ridge)
+    away = KinematicPoints(robot, robot.inverse_kinematics(pose, robot.redundant(robot.q_home), mode=robot.home_mode)[None])
+    assert gap(robot.redundant(robot.q_home)) > 0.01 and cost.kink(away) == ""

@@ -29,7 +29,7 @@ COSTS: Registry[type["Cost"]] = Registry("cost", CostNotFound)
 
 
 class Cost(ABC):
-    """A differentiable function H(zeta) at fixed pose, to be maximised.
+    """A function H(zeta) at fixed pose, to be maximised, differentiable but on its kinks (:meth:`kink`).
 
     Args:
         robot: The robot the cost is bound to (costs read metadata from it).
@@ -52,6 +52,15 @@ class Cost(ABC):
 
         A value of -inf (with any gradient) marks an inadmissible point.
         """
+
+    def kink(self, points: KinematicPoints) -> str:
+        """Why the cost is not differentiable at (or within round-off of) the first point, or "".
+
+        Costs that are a maximum over smooth branches override it (see
+        :class:`~redres.costs.jacobian_isotropy.JacobianIsotropy`); the default is
+        differentiable everywhere.
+        """
+        return ""
 
 
 class WeightedSum(Cost):
@@ -81,6 +90,11 @@ class WeightedSum(Cost):
             total += weight * value
             gradient += weight * term_gradient
         return total, gradient
+
+    def kink(self, points: KinematicPoints) -> str:
+        """The kinks of the weighted terms at the first point, each named by its cost."""
+        kinks = [f"{cost.name}: {cost.kink(points)}" for weight, cost in self.terms if weight != 0.0]
+        return "; ".join(kink for kink in kinks if not kink.endswith(": "))
 
     def values(self, points: KinematicPoints) -> dict[str, np.ndarray]:
         """Each term's unweighted values (N,), by cost name."""

@@ -20,6 +20,11 @@ import numpy as np
 from .cost import COSTS, Cost
 from .point import KinematicPoints
 
+KINK_GAP = 1e-3
+"""Relative gap (lambda_1 - lambda_2) / lambda_1 of the top eigenvalues of J J^T below which
+H1 counts as at its kink: where they meet, lambda_1 switches eigenvector and H1 is not
+differentiable (a ridge, which maximising H1, the isotropy of J, tends to seek)."""
+
 
 @COSTS.register("jacobian_isotropy")
 class JacobianIsotropy(Cost):
@@ -40,3 +45,10 @@ class JacobianIsotropy(Cost):
         weights = top[:, :, None] * top_row[:, None, :] / eigenvalues[:, -1, None, None] - 0.5 * inverse @ jacobian
         gradient = 2.0 * value[:, None] * np.sum(points.jacobian_derivatives * weights[:, None], axis=(2, 3))
         return np.where(admissible, value, -np.inf), np.where(admissible[:, None], gradient, 0.0)
+
+    def kink(self, points: KinematicPoints) -> str:
+        """Non-empty where the two largest singular values of J meet (within :data:`KINK_GAP`)."""
+        singular = np.linalg.svd(points.jacobian[0], compute_uv=False)
+        if len(singular) < 2 or singular[0] == 0.0 or (singular[0]**2 - singular[1]**2) / singular[0]**2 >= KINK_GAP:
+            return ""
+        return f"the two largest singular values of J meet ({singular[0]:.6g} and {singular[1]:.6g})"

@@ -792,21 +792,34 @@ def _proximal_step(flow: _Flow, rows: np.ndarray, history: np.ndarray, q: np.nda
     """The one BDF step to pose ``rows[-1]`` after the known ``history`` (zeta at rows[:-1]), for a
     step whose Newton iterations from the last known zeta find no root: the maximiser of
     H - |zeta - c|^2 / (2 h) that the ascent from there reaches (:func:`_climb` with an anchor),
-    polished by Newton on the step's equation.
+    polished by Newton on the step's equation. Where the ascent ends on a kink of H instead
+    (:meth:`~redres.costs.Cost.kink`), the flow slides along a ridge that BDF cannot follow,
+    and the error says so.
 
     Args:
         q: The configuration at the last known step, the start of the inverse kinematics.
         failure: Why Newton failed, raised if the proximal step fails too.
 
     Raises:
-        RedresError: No root of the step's equation (names the time).
+        RedresError: No root of the step's equation, or a ridge of H (names the time).
     """
     coefficients, steps = _bdf_coefficients(flow.times[rows], len(history))
     centre = -np.einsum("j,jr->r", coefficients[0, 1:len(history) + 1], history[::-1])
     row = rows[-1]
     at_pose = _Flow(flow.robot, flow.cost, flow.poses[row:row + 1], flow.times[row:row + 1], flow.mode)
     try:
-        zeta, q_step = _climb(at_pose, history[-1], q, tolerance, anchor=(centre, steps[0]))[:2]
+        zeta, q_step, _, gradient, _ = _climb(at_pose, history[-1], q, tolerance, anchor=(centre, steps[0]))
+    except RedresError:
+        raise _single_step_error(flow, row, history[-1], q, failure) from None
+    if np.abs(zeta - centre - steps[0] * gradient[0]).max() > tolerance:
+        kink = flow.cost.kink(KinematicPoints(flow.robot, q_step[None]))
+        if kink:  # the ascent ended on a ridge of H, not at a root
+            time = float(flow.times[row])
+            raise RedresError(f"gradient projection cannot follow the flow at t = {time:.4f} s: it reaches zeta = "
+                              f"{np.array2string(zeta, precision=4)}, where H is not differentiable ({kink}); "
+                              "the flow slides along that ridge, which BDF steps cannot follow (lower that cost's "
+                              "weight, or change the task)")
+    try:
         return _solve_bdf(flow, rows, history, zeta[None], q_step[None], None, tolerance, fresh_hessians=False)
     except RedresError:
         raise _single_step_error(flow, row, history[-1], q, failure) from None
