@@ -324,3 +324,24 @@ def test_a_flow_that_reaches_a_ridge_of_h1_fails_naming_it():
     assert "singular values of J meet" in cost.kink(at_ridge)
     away = KinematicPoints(robot, robot.inverse_kinematics(pose, robot.redundant(robot.q_home), mode=robot.home_mode)[None])
     assert gap(robot.redundant(robot.q_home)) > 0.01 and cost.kink(away) == ""
+
+
+def test_a_refined_grid_far_off_at_a_one_sample_step_is_marched():
+    """A refined grid can end on a spurious root at a step it cannot split (here the task's last
+    sample, 0.35 m off the flow, its estimate 7e-2, found by a random search against Radau).
+    A refined grid whose estimates exceed 100 times the accuracy is therefore marched; a merely
+    fast flow (a few times the accuracy at 2 ms steps) is not."""
+    robot = load_variant("2PRRR+RRR")
+    cost = build_cost(robot, PAPER_WEIGHTS)
+    waypoints = [[-0.02, -0.09, np.radians(-5.0)], [0.00979686, -0.11911604, -0.16593004],
+                 [0.0099268, -0.02065929, -0.15086636]]
+    durations = [0.4, 1.2]
+    task = _task(waypoints, durations)
+    reference = gradient_projection(robot, cost, task)
+    exact = _task_flow(robot, cost, waypoints, durations, task.time, reference.zeta[0], reference.q[0])
+    assert np.abs(reference.zeta - exact).max() < 1e-5  # [m]: 2.5e-8 measured; 0.35 m before
+    assert reference.error < 1e-6
+    fast = _task([[0.0, 0.0, 0.0], [0.02, -0.015, 0.15], [0.02, -0.015, 0.15]], [0.06, 0.5])
+    fast_reference = gradient_projection(load_variant("3PRRR"), build_cost(load_variant("3PRRR"), SI_WEIGHTS), fast)
+    assert 1e-6 < fast_reference.error < 1e-4  # [m]: 4.4e-6, the 2 ms steps' limit on the fast part
+    assert len(fast_reference.knots) < fast.stages  # not marched

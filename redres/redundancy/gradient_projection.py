@@ -32,9 +32,10 @@ distance between the solution and the polynomial extrapolation of the steps befo
 split until none is. The solution is then interpolated on the task's samples (cubic
 Hermite, with :math:`\dot\zeta = \nabla H`); their configurations are closed by the
 inverse kinematics when asked for. Where a coarse step cannot follow the flow (it jumps,
-or has no solution), the task's own grid is marched window by window (:func:`_march`: it
-guards against spurious roots of the BDF equations and takes a step across which the flow
-jumps as a proximal step).
+or has no solution), or a refined grid's one-sample steps are estimated far above the
+accuracy (``_SUSPECT`` times), the task's own grid is marched window by window
+(:func:`_march`: it guards against spurious roots of the BDF equations and takes a step
+across which the flow jumps as a proximal step).
 """
 
 from __future__ import annotations
@@ -61,6 +62,7 @@ _START_TOLERANCE = 1e-5  # [m or rad] residual left on a grid that only starts t
 _ESTIMATE_TOLERANCE = 0.1  # ... and, relative to the accuracy, on one whose error estimates decide
 _MOST_PIECES = 4  # a step of the grid is split in at most this many (step ratios stay <= 4)
 _WINDOW = 64  # steps per window where the finest grid is marched window after window
+_SUSPECT = 100.0  # a refined grid with a step's error estimate this many times the accuracy is marched
 _HESSIAN_STEP = 1e-6  # [m or rad] finite-difference step of the Hessian
 _ITERATIONS = 40  # Newton iterations per grid before giving up
 _STALLED = 4  # ... or after this many iterations in a row that barely reduce the residual
@@ -645,6 +647,12 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
         if not coarse.any():
             break
         rows = _split(rows, lengths, coarse, solved.errors / accuracy)
+    if len(rows) < n and (solved.errors > _SUSPECT * accuracy).any():
+        # one-sample steps far above the accuracy: the flow jumps there, or the coarse grids led to a
+        # spurious root of the BDF equations; the march tells them apart (a merely fast flow, a few
+        # times the accuracy at the task's step, is left as it is)
+        rows = np.arange(1, n + 1)
+        solved = _march(flow, np.append(0, rows), start, solved, tolerance, accuracy)
     if solved.residual > tolerance:
         solved = _solve_bdf(flow, np.append(0, rows), zeta0[None], solved.zeta, solved.q, solved.hessians,
                             tolerance, fresh_hessians=False, evaluated=(solved.values, solved.gradients))
