@@ -123,8 +123,10 @@ def _summary(plan) -> str:
     lines.append(f"  {'total':<20} {total * 1e3:9.1f} ms")
     if plan.zeta.shape[1]:
         projection = plan.meta["gradient_projection"]
+        missed = ("; above it: the task's own time step cannot resolve the flow there, e.g. where it jumps"
+                  if projection["error"] > projection["accuracy"] else "")
         lines.append(f"  reference on {projection['knots']} knots, local error estimate {projection['error']:.2g} "
-                     f"(accuracy {projection['accuracy']:.2g}, SI)")
+                     f"(accuracy {projection['accuracy']:.2g}, SI{missed})")
         smoothing = plan.meta["smoothing"]
         lines.append(f"  smoothing cost {smoothing['cost']:.6g} ({smoothing['method']}, "
                      f"{smoothing['iterations']} iterations)" + (f": {smoothing['fallback']}" if smoothing['fallback']

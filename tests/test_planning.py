@@ -186,6 +186,23 @@ def test_command_line_plan_writes_plan_and_plots(tmp_path):
     assert zipfile.is_zipfile(out)
 
 
+def test_command_line_summary_says_when_the_reference_misses_its_accuracy(tmp_path):
+    """A task across which the PRRR+2RRR's flow jumps within a 2 ms sample (see
+    test_gradient_projection): the plan is made, and the summary says the estimate is above
+    the accuracy, and why."""
+    task = tmp_path / "jump.toml"
+    task.write_text('name = "jump"\ncoordinates = ["x", "y", "rz"]\ndt = 0.002\nprofile = "quintic"\n'
+                    'poses = [[-0.02, -0.09, -0.0872664626], [-0.0353, -0.1046, -0.3337], [-0.0462, -0.128, 0.1162]]\n'
+                    'durations = [0.4, 0.8]\n')
+    result = subprocess.run([sys.executable, "-m", "redres.cli", "plan", "3prrr", "--variant", "PRRR+2RRR",
+                             "--task", str(task), "--out", str(tmp_path / "p.npz")], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    line = next(line for line in result.stdout.splitlines() if "local error estimate" in line)
+    estimate = float(line.split("local error estimate ")[1].split()[0])
+    assert estimate > 1e-3 and "above it" in line  # 1.3e-2 against the 1e-6 asked
+    assert Plan.load(tmp_path / "p.npz").meta["gradient_projection"]["error"] == pytest.approx(estimate, rel=0.05)
+
+
 def test_command_line_plan_bad_task_file(tmp_path):
     task = tmp_path / "task.toml"
     task.write_text('coordinates = ["x", "y", "rz"]\ndt = 0.002\n')
