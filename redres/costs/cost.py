@@ -93,8 +93,8 @@ class WeightedSum(Cost):
 
     def kink(self, points: KinematicPoints) -> str:
         """The kinks of the weighted terms at the first point, each named by its cost."""
-        kinks = [f"{cost.name}: {cost.kink(points)}" for weight, cost in self.terms if weight != 0.0]
-        return "; ".join(kink for kink in kinks if not kink.endswith(": "))
+        kinks = ((cost.name, cost.kink(points)) for weight, cost in self.terms if weight != 0.0)
+        return "; ".join(f"{name}: {kink}" for name, kink in kinks if kink)
 
     def values(self, points: KinematicPoints) -> dict[str, np.ndarray]:
         """Each term's unweighted values (N,), by cost name."""
