@@ -67,19 +67,23 @@ def test_reference_tracks_the_task_and_solves_the_bdf_equations():
     assert _bdf_misfit(task.time[knots], reference.zeta[knots], np.array(gradients)).max() < 3e-9
 
 
-def _flow_solution(robot, cost, start, end, duration, zeta0, q0, times):
-    """zeta' = grad H along the quintic from ``start`` to ``end``, by scipy's Radau (stiff) solver."""
-    start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+def _task_flow(robot, cost, waypoints, durations, times, zeta0, q0, rtol=1e-8, atol=1e-10):
+    """zeta' = grad H along quintic segments between ``waypoints``, by scipy's Radau (stiff, adaptive
+    steps far below the task's 2 ms where the flow is fast), the poses from the quintics themselves."""
+    waypoints, durations = np.asarray(waypoints, dtype=float), np.asarray(durations, dtype=float)
+    ends = np.cumsum(durations)
     last = {"q": q0}
 
     def right_side(t, zeta):
-        tau = t / duration
-        pose = start + (end - start) * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+        segment = min(int(np.searchsorted(ends, t, side="right")), len(durations) - 1)
+        tau = (t - (ends[segment] - durations[segment])) / durations[segment]
+        blend = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        pose = waypoints[segment] + (waypoints[segment + 1] - waypoints[segment]) * blend
         last["q"] = robot.inverse_kinematics(pose, zeta, q_guess=last["q"], mode=robot.home_mode)
         return _at(cost, robot, last["q"])[1]
 
-    solution = scipy.integrate.solve_ivp(right_side, (0.0, duration), zeta0, method="Radau", t_eval=times,
-                                         rtol=1e-11, atol=1e-13)
+    solution = scipy.integrate.solve_ivp(right_side, (0.0, ends[-1]), zeta0, method="Radau", t_eval=times,
+                                         rtol=rtol, atol=atol)
     assert solution.success
     return solution.y.T
 
@@ -96,7 +100,8 @@ def test_reference_meets_the_asked_accuracy_against_the_flow():
     for accuracy in (1e-5, 1e-7):
         reference = gradient_projection(robot, cost, task, accuracy=accuracy)
         if exact is None:
-            exact = _flow_solution(robot, cost, start, end, 0.4, reference.zeta[0], reference.q[0], task.time)
+            exact = _task_flow(robot, cost, [start, end], [0.4], task.time, reference.zeta[0], reference.q[0],
+                               rtol=1e-11, atol=1e-13)
         errors.append(np.abs(reference.zeta - exact).max())
         knots.append(len(reference.knots))
         assert reference.error <= accuracy
@@ -105,8 +110,8 @@ def test_reference_meets_the_asked_accuracy_against_the_flow():
     assert knots[0] < knots[1] < task.stages
     fast = _task([start, [0.02, -0.015, 0.15]], [0.06])  # 0.06 s: too fast for a coarse grid
     reference = gradient_projection(robot, cost, fast, accuracy=1e-7)
-    exact = _flow_solution(robot, cost, start, [0.02, -0.015, 0.15], 0.06, reference.zeta[0], reference.q[0],
-                           fast.time)
+    exact = _task_flow(robot, cost, [start, [0.02, -0.015, 0.15]], [0.06], fast.time, reference.zeta[0],
+                       reference.q[0], rtol=1e-11, atol=1e-13)
     np.testing.assert_array_equal(reference.knots, np.arange(fast.stages + 1))
     assert np.abs(reference.zeta - exact).max() < 3.0 * reference.error  # 4.8e-6 against 4.4e-6 estimated
 
@@ -227,27 +232,6 @@ def test_configuration_guesses_move_to_second_order():
     assert np.abs(first_order - closed).max() > 2e-5  # measured: 4.1e-5, the move's second order counts
 
 
-def _task_flow(robot, cost, waypoints, durations, times, zeta0, q0):
-    """zeta' = grad H along quintic segments between ``waypoints``, by scipy's Radau (stiff, adaptive
-    steps far below the task's 2 ms where the flow is fast), the poses from the quintics themselves."""
-    waypoints, durations = np.asarray(waypoints, dtype=float), np.asarray(durations, dtype=float)
-    ends = np.cumsum(durations)
-    last = {"q": q0}
-
-    def right_side(t, zeta):
-        segment = min(int(np.searchsorted(ends, t, side="right")), len(durations) - 1)
-        tau = (t - (ends[segment] - durations[segment])) / durations[segment]
-        blend = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
-        pose = waypoints[segment] + (waypoints[segment + 1] - waypoints[segment]) * blend
-        last["q"] = robot.inverse_kinematics(pose, zeta, q_guess=last["q"], mode=robot.home_mode)
-        return _at(cost, robot, last["q"])[1]
-
-    solution = scipy.integrate.solve_ivp(right_side, (0.0, ends[-1]), zeta0, method="Radau", t_eval=times,
-                                         rtol=1e-8, atol=1e-10)
-    assert solution.success
-    return solution.y.T
-
-
 @pytest.fixture(scope="module")
 def prrr_2rrr():
     robot = load_variant("PRRR+2RRR")
@@ -342,6 +326,7 @@ def test_a_refined_grid_far_off_at_a_one_sample_step_is_marched():
     assert np.abs(reference.zeta - exact).max() < 1e-5  # [m]: 2.5e-8 measured; 0.35 m before
     assert reference.error < 1e-6
     fast = _task([[0.0, 0.0, 0.0], [0.02, -0.015, 0.15], [0.02, -0.015, 0.15]], [0.06, 0.5])
-    fast_reference = gradient_projection(load_variant("3PRRR"), build_cost(load_variant("3PRRR"), SI_WEIGHTS), fast)
+    three_prrr = load_variant("3PRRR")
+    fast_reference = gradient_projection(three_prrr, build_cost(three_prrr, SI_WEIGHTS), fast)
     assert 1e-6 < fast_reference.error < 1e-4  # [m]: 4.4e-6, the 2 ms steps' limit on the fast part
     assert len(fast_reference.knots) < fast.stages  # not marched
