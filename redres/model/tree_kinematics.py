@@ -30,7 +30,7 @@ _ALIGNED = {f"JointModel{kind}{name}": (kind == "R", axis) for kind in "RP" for 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of 3-vectors stored along the first axis, broadcast on the others."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out = np.empty(np.broadcast(a, b).shape)
     for k, (k1, k2) in enumerate(((1, 2), (2, 0), (0, 1))):
         np.multiply(a[k1], b[k2], out=out[k])
         out[k] -= a[k2] * b[k1]
@@ -141,7 +141,10 @@ class TreeKinematics:
         # the Jacobian entries to fill: (component, pair) and their places in a flat (F, 6, nv)
         wanted = np.ones((len(self.frames), 6), dtype=bool) if rows is None else np.asarray(rows, dtype=bool)
         component, pair = np.nonzero(wanted[self._pair_frame].T)
-        self._fill = (component, pair, (self._pair_frame[pair] * 6 + component) * model.nv + self._pair_column[pair])
+        place = (self._pair_frame[pair] * 6 + component) * model.nv + self._pair_column[pair]
+        linear = component < 3
+        self._fill = ((component[linear], pair[linear], place[linear]),
+                      (component[~linear] - 3, pair[~linear], place[~linear]))
 
     @property
     def vectorized(self) -> bool:
@@ -227,12 +230,12 @@ class TreeKinematics:
         axis = revolute_axes[:, self._pair_column]
         linear = (_cross(axis, positions[:, self._pair_frame] - joint_origins[:, self._pair_column])
                   + (joint_axes - revolute_axes)[:, self._pair_column])
-        component, pair, place = self._fill
         jacobians = np.zeros((len(self.frames) * 6 * self.model.nv, n))  # configurations last: fast row fills
-        jacobians[place] = np.concatenate([linear, axis])[component, pair]
+        for rows, (component, pair, place) in zip((linear, axis), self._fill):
+            jacobians[place] = rows[component, pair]
         jacobians = jacobians.T  # a view, (N, F * 6 * nv)
         return FrameStates(np.ascontiguousarray(positions.transpose(2, 1, 0)),
-                           np.ascontiguousarray(frame_rotations.transpose(3, 0, 1, 2)),
+                           frame_rotations.transpose(3, 0, 1, 2),  # a view
                            jacobians.reshape(n, len(self.frames), 6, self.model.nv), q,
                            joint_axes, joint_origins, positions)
 
