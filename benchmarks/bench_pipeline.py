@@ -1,8 +1,10 @@
 """Time of the whole planning pipeline and of each stage, on the bundled pick-and-place.
 
-Run: python benchmarks/bench_pipeline.py [--repeats N]. Prints a table per variant
-(median over the repeats); asserts nothing about time. The paper's figure to compare
-with: about 1.5 s for the whole scheme (MATLAB, desktop i5 at 2.9 GHz).
+Run: python benchmarks/bench_pipeline.py [--repeats N] [--glibc-defaults]. Prints a table
+per variant (median over the repeats, and the best total); asserts nothing about time. The
+allocator is set as ``redres plan`` sets it (:func:`redres.allocator.keep_freed_memory`)
+unless ``--glibc-defaults``. The paper's figure to compare with: about 1.5 s for the whole
+scheme (MATLAB, desktop i5 at 2.9 GHz).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import time
 import numpy as np
 
 import redres
+from redres.allocator import keep_freed_memory
 from redres.exceptions import RedresError
 from redres.planning import plan
 
@@ -23,9 +26,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--variants", nargs="*", default=list(VARIANTS))
+    parser.add_argument("--glibc-defaults", action="store_true", help="leave the allocator as it is")
     args = parser.parse_args()
+    kept = False if args.glibc_defaults else keep_freed_memory()
+    print(f"allocator: {'freed memory kept for reuse' if kept else 'as the process started'}; "
+          f"medians of {args.repeats} runs [ms]")
     print(f"{'variant':<11} {'load [ms]':>9} {'gradient proj.':>15} {'smoothing':>10} {'inverse kin.':>13} "
-          f"{'indicators+rest':>16} {'total [ms]':>11}  smoothing method / iterations")
+          f"{'indicators+rest':>16} {'total [ms]':>11} {'best total':>11}  smoothing method / iterations")
     for variant in args.variants:
         start = time.perf_counter()
         robot = redres.load("3prrr", variant=variant)
@@ -48,7 +55,7 @@ def main() -> None:
         median = np.median(np.array(rows), axis=0) * 1e3
         smoothing = result.meta["smoothing"]
         print(f"{variant:<11} {load_ms:>9.0f} {median[0]:>15.1f} {median[1]:>10.1f} {median[2]:>13.1f} "
-              f"{median[3]:>16.1f} {median[4]:>11.1f}  {smoothing.get('method')} / {smoothing.get('iterations')}")
+              f"{median[3]:>16.1f} {median[4]:>11.1f} {min(row[4] for row in rows) * 1e3:>11.1f}  {smoothing.get('method')} / {smoothing.get('iterations')}")
 
 
 if __name__ == "__main__":

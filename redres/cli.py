@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .allocator import keep_freed_memory
 from .exceptions import RedresError
 
 
@@ -144,6 +145,7 @@ def _summary(plan) -> str:
 def _command_plan(args: argparse.Namespace) -> None:
     from .planning import plan
 
+    keep_freed_memory()
     robot = _load(args)
     task, config = _planning_inputs(args, robot)
     result = plan(robot, task, config, progress=ProgressBar())
@@ -160,6 +162,7 @@ def _command_plan(args: argparse.Namespace) -> None:
 def _command_compare(args: argparse.Namespace) -> None:
     from .plots import compare_variants
 
+    keep_freed_memory()
     for path in compare_variants(args.robot, Path(args.out), task_file=args.task, config_file=args.config,
                                  progress=ProgressBar()):
         print(f"  wrote {path}")
