@@ -147,9 +147,16 @@ def task_from_csv(path: str | Path) -> Task:
         if len(row) != len(coordinates) + 1:
             raise ConfigError(f"{source}: line {line}: expected {len(coordinates) + 1} values")
     array = np.array(values)
+    if not np.all(np.isfinite(array)):
+        line, column = np.argwhere(~np.isfinite(array))[0]
+        name = ("t",) + coordinates
+        raise ConfigError(f"{source}: line {line + 2}: {name[column]} is {array[line, column]}, not a finite number")
     steps = np.diff(array[:, 0])
-    if not np.all(np.isfinite(array)) or steps[0] <= 0 or np.abs(steps - steps[0]).max() > 1e-9:
-        raise ConfigError(f"{source}: times must be finite, increasing and uniformly spaced")
+    wrong = (steps <= 0) | (np.abs(steps - steps[0]) > 1e-9)
+    if wrong.any():
+        k = int(np.argmax(wrong))  # steps[k] leads from line k + 2 to line k + 3
+        raise ConfigError(f"{source}: line {k + 3}: time step {steps[k]:.6g} s; the times must increase by one "
+                          f"uniform step (the first is {steps[0]:.6g} s)")
     return Task(Path(path).stem, coordinates, array[:, 0] - array[0, 0], array[:, 1:], float(steps[0]), source)
 
 
