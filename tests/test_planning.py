@@ -19,7 +19,7 @@ import redres
 from redres.exceptions import ConfigError, PlanFileError, PoseUnreachable
 from redres.planning import PlanningConfig, default_config, default_task, load_config, plan
 from redres.planning.plan_file import Plan
-from redres.tasks import Task, quintic_segments
+from redres.tasks import Task, load_task, quintic_segments
 
 from conftest import load_variant
 
@@ -100,6 +100,10 @@ def test_plan_file_errors(tmp_path):
     truncated.write_bytes(truncated.read_bytes()[:200])
     with pytest.raises(PlanFileError, match="not a readable"):
         Plan.load(truncated)
+    text = tmp_path / "text.npz"
+    text.write_text("not a plan")
+    with pytest.raises(PlanFileError, match=r"not a readable \.npz plan \(not a zip archive\)"):
+        Plan.load(text)
     other = tmp_path / "other.npz"
     np.savez(other, t=np.zeros(3))
     with pytest.raises(PlanFileError, match="missing keys"):
@@ -245,3 +249,19 @@ def test_command_line_compare_writes_table_and_plots(tmp_path):
     assert [int(line.split()[1]) for line in table[1:]] == [0, 1, 2, 3]
     assert {p.name for p in tmp_path.iterdir()} >= {"compare.txt", "path_loci.png", "zeta.png", "theta.png",
                                                     "type2.png"}
+
+
+def test_plan_takes_the_task_and_the_config_as_files(tmp_path):
+    robot = load_variant("3PRRR")
+    time, poses = quintic_segments(np.array([[0.0, 0.0, 0.0], [0.01, -0.01, 0.05]]), np.array([0.2]), 0.002)
+    task_path = tmp_path / "short.csv"
+    lines = [",".join(repr(float(v)) for v in (t, *pose)) for t, pose in zip(time, poses)]
+    task_path.write_text("\n".join(["t,x,y,rz", *lines]) + "\n")
+    config_path = tmp_path / "config.toml"
+    config_path.write_text("[smoothing]\ncr = 1000.0\n")
+    from_files = plan(robot, task=str(task_path), config=config_path)
+    from_objects = plan(robot, task=load_task(task_path), config=load_config(config_path))
+    assert np.array_equal(from_files.actuated, from_objects.actuated)
+    assert from_files.meta["weights"]["cr"] == 1000.0 and from_files.meta["task"] == "short"
+    with pytest.raises(ConfigError, match="expected a Task"):
+        plan(robot, task=3)

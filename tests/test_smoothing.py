@@ -172,6 +172,18 @@ def test_bad_shapes() -> None:
         smooth(reference(20), DT, method="ilqr")
 
 
+def test_weights_and_limits_as_dicts_mean_their_dataclasses() -> None:
+    ref = reference(60)
+    given = smooth(ref, DT, weights={"cr": 500.0}, limits={"jerk": 20.0, "velocity": 0.3}, method="banded")
+    dataclass = smooth(ref, DT, weights=Weights(cr=500.0), limits=Limits(jerk=20.0, velocity=0.3), method="banded")
+    assert np.array_equal(given.jerk, dataclass.jerk)
+    assert given.cost == dataclass.cost
+    with pytest.raises(ConfigError, match=r"weights: unknown fields \['c_r'\]"):
+        smooth(ref, DT, weights={"c_r": 1.0})
+    with pytest.raises(ConfigError, match="limits: expected Limits"):
+        smooth(ref, DT, limits=[1.0, 2.0])
+
+
 def test_bad_limits() -> None:
     with pytest.raises(ConfigError, match="acceleration"):
         smooth(reference(20), DT, limits=Limits(acceleration=-1.0))

@@ -63,14 +63,15 @@ def _limits(robot: RobotModel, config: PlanningConfig) -> Limits:
     )
 
 
-def plan(robot: RobotModel, task: Task | None = None, config: PlanningConfig | None = None,
+def plan(robot: RobotModel, task: Task | str | Path | None = None, config: PlanningConfig | str | Path | None = None,
          progress: Progress | None = None) -> Plan:
     """Plan the inputs of all actuators of ``robot`` along ``task``.
 
     Args:
         robot: The robot (any variant; with no redundancy the plan is the inverse kinematics).
-        task: The end-effector trajectory (default: the robot's default task).
-        config: Costs, weights, limits (default: :func:`default_config`).
+        task: The end-effector trajectory, or its file (.toml or .csv; default: the robot's
+            default task).
+        config: Costs, weights, limits, or their TOML file (default: :func:`default_config`).
         progress: Called as ``progress(stage, done, total)``.
 
     Returns:
@@ -80,8 +81,14 @@ def plan(robot: RobotModel, task: Task | None = None, config: PlanningConfig | N
         RedresError: (subclasses) unreachable poses, bad weights, limits that cannot hold,
             a failed QP stage, a change of working mode; each names where.
     """
-    task = default_task(robot) if task is None else task
-    config = default_config(robot) if config is None else config
+    task = default_task(robot) if task is None else load_task(task) if isinstance(task, (str, Path)) else task
+    if config is None:
+        config = default_config(robot)
+    elif isinstance(config, (str, Path)):
+        config = load_config(config)
+    if not isinstance(task, Task) or not isinstance(config, PlanningConfig):
+        raise ConfigError(f"plan: expected a Task (or its file) and a PlanningConfig (or its file), got "
+                          f"{type(task).__name__} and {type(config).__name__}")
     if tuple(task.coordinates) != tuple(robot.task_coordinates):
         raise ConfigError(f"task {task.name!r} has coordinates {list(task.coordinates)} but robot "
                           f"{robot.name!r} has {robot.task_coordinates}")

@@ -87,6 +87,8 @@ class Plan:
             PlanFileError: Missing, truncated, or not a redres plan (names the missing key).
         """
         path = Path(path)
+        if path.is_file() and not zipfile.is_zipfile(path):
+            raise PlanFileError(f"{path}: not a readable .npz plan (not a zip archive)")
         try:
             with np.load(path, allow_pickle=False) as archive:
                 contents = {key: archive[key] for key in archive.files}

@@ -17,7 +17,8 @@ recursions: ``0.2 + 2e16`` rounds to ``2e16``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -72,6 +73,26 @@ class Limits:
     acceleration: float | Vector | None = None
     velocity: float | Vector | None = None
     position: tuple[float | Vector, float | Vector] | None = None
+
+
+def _settings(value: object, kind: type, name: str) -> object:
+    """A :class:`Weights` or :class:`Limits` from one, from a mapping of its fields (the others
+    at their defaults), or from None (all defaults).
+
+    Raises:
+        ConfigError: An unknown field, or another type.
+    """
+    if value is None:
+        return kind()
+    if isinstance(value, kind):
+        return value
+    if isinstance(value, Mapping):
+        known = [f.name for f in fields(kind)]
+        unknown = sorted(str(key) for key in value if key not in known)
+        if unknown:
+            raise ConfigError(f"{name}: unknown fields {unknown}; known: {known}")
+        return kind(**value)
+    raise ConfigError(f"{name}: expected {kind.__name__}, a dict of its fields or None, got {type(value).__name__}")
 
 
 def _per_actuator(value: object, nr: int, name: str, default: float) -> Vector:
@@ -152,16 +173,17 @@ class SmoothingProblem:
         object.__setattr__(self, "_tube", tube)
 
     @classmethod
-    def build(cls, reference: object, dt: float, weights: Weights | None = None,
-              limits: Limits | None = None, names: list[str] | tuple[str, ...] | None = None,
+    def build(cls, reference: object, dt: float, weights: Weights | Mapping[str, object] | None = None,
+              limits: Limits | Mapping[str, object] | None = None, names: list[str] | tuple[str, ...] | None = None,
               ) -> SmoothingProblem:
         """Validate the inputs and build the problem.
 
         Args:
             reference: zeta_r [m], shape (n+1, Nr) with n >= 1 (a 1-D array is one actuator).
             dt: Time step [s], > 0.
-            weights: Cost weights; ``None`` gives :meth:`Weights.paper`.
-            limits: Actuator limits; ``None`` gives no limits.
+            weights: Cost weights, or a dict of some of their fields (the others from the
+                paper); ``None`` gives :meth:`Weights.paper`.
+            limits: Actuator limits, or a dict of some of their fields; ``None`` gives no limits.
             names: One name per actuator; default ``actuator 0`` ...
 
         Returns:
@@ -169,7 +191,8 @@ class SmoothingProblem:
 
         Raises:
             ValueError: Wrong shapes or a non-finite reference.
-            ConfigError: dt <= 0, a negative or non-finite weight, c_r not > 0, c_fv above
+            ConfigError: dt <= 0, an unknown weight or limit field, a negative or non-finite
+                weight, c_r not > 0, c_fv above
                 :data:`HARD_TERMINAL_WEIGHT`, a negative limit or lower > upper.
             NotWithinLimits: The reference starts outside the position limits.
         """
@@ -189,8 +212,8 @@ class SmoothingProblem:
         names = tuple(str(s) for s in names)
         if len(names) != nr:
             raise ValueError(f"names: expected {nr} names, got {len(names)}")
-        w = weights if weights is not None else Weights.paper()
-        lim = limits if limits is not None else Limits()
+        w = _settings(weights, Weights, "weights")
+        lim = _settings(limits, Limits, "limits")
         ws = {f: _per_actuator(getattr(w, f), nr, f"weights.{f}", 0.0)
               for f in ("cr", "ca", "cfv", "cfa")}
         for f, arr in ws.items():

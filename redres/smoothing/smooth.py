@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,8 +49,8 @@ class SmoothingResult:
     fallback: str = ""
 
 
-def smooth(reference: object, dt: float, weights: Weights | None = None,
-           limits: Limits | None = None, method: str = "ddp",
+def smooth(reference: object, dt: float, weights: Weights | Mapping[str, object] | None = None,
+           limits: Limits | Mapping[str, object] | None = None, method: str = "ddp",
            names: list[str] | tuple[str, ...] | None = None) -> SmoothingResult:
     """Smooth a reference of the redundant actuators under their limits.
 
@@ -68,8 +69,10 @@ def smooth(reference: object, dt: float, weights: Weights | None = None,
     Args:
         reference: zeta_r [m], shape (n+1, Nr), sampled every dt.
         dt: Time step [s].
-        weights: Cost weights; default the paper's Table 2.
-        limits: Actuator limits; default none.
+        weights: Cost weights (:class:`Weights`, or a dict of some of its fields such as
+            ``{"cr": 1000.0}``); default the paper's Table 2.
+        limits: Actuator limits (:class:`Limits`, or a dict such as ``{"jerk": 16.0}``);
+            default none.
         method: "ddp", "banded" or "qp".
         names: Actuator names used in error messages.
 
