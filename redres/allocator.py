@@ -5,8 +5,9 @@ the heap back to the system once more than its trim threshold is free there. Eit
 the next block lands on fresh pages, and each costs a page fault, the kernel zeroing it, on
 first touch. redres's batched kinematics allocate and free arrays of several MB in every
 Newton iteration (the Jacobians of 1001 configurations alone are 6 MB), so by default they
-keep faulting. Measured on the 3PRRR pick-and-place: about 3300 minor page faults per plan
-by default, 5 with :func:`keep_freed_memory`; the same peak memory (143 MB resident).
+keep faulting. Measured on the 3PRRR pick-and-place: 2100-3300 minor page faults and 6-10 ms
+of kernel time per plan by default, 1-16 faults and no kernel time with
+:func:`keep_freed_memory`, at the same peak memory (143 MB resident).
 
 This changes the allocator of the whole process, so the library never does it by itself:
 ``redres plan`` and ``redres compare`` call it, and a program of your own may.
