@@ -53,9 +53,11 @@ def main() -> None:
         if not rows:
             continue
         median = np.median(np.array(rows), axis=0) * 1e3
+        best = min(row[4] for row in rows) * 1e3
         smoothing = result.meta["smoothing"]
         print(f"{variant:<11} {load_ms:>9.0f} {median[0]:>15.1f} {median[1]:>10.1f} {median[2]:>13.1f} "
-              f"{median[3]:>16.1f} {median[4]:>11.1f} {min(row[4] for row in rows) * 1e3:>11.1f}  {smoothing.get('method')} / {smoothing.get('iterations')}")
+              f"{median[3]:>16.1f} {median[4]:>11.1f} {best:>11.1f}  "
+              f"{smoothing.get('method')} / {smoothing.get('iterations')}")
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ gradient projection (reference zeta_r) -> smoothing under limits (zeta, v, a, je
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -81,10 +82,10 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
         RedresError: (subclasses) unreachable poses, bad weights, limits that cannot hold,
             a failed QP stage, a change of working mode; each names where.
     """
-    task = default_task(robot) if task is None else load_task(task) if isinstance(task, (str, Path)) else task
+    task = default_task(robot) if task is None else load_task(task) if isinstance(task, (str, os.PathLike)) else task
     if config is None:
         config = default_config(robot)
-    elif isinstance(config, (str, Path)):
+    elif isinstance(config, (str, os.PathLike)):
         config = load_config(config)
     if not isinstance(task, Task) or not isinstance(config, PlanningConfig):
         raise ConfigError(f"plan: expected a Task (or its file) and a PlanningConfig (or its file), got "
