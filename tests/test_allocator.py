@@ -16,7 +16,7 @@ def churn():  # three 8 MB arrays written and freed together, like a Newton iter
     del arrays
 churn()
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-for _ in range(20):
+for _ in range(40):
     churn()
 print(kept, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
@@ -33,8 +33,9 @@ def test_freed_memory_is_reused_without_page_faults() -> None:
     _, default_faults = _probe("default")
     if sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc":
         assert kept
-        # 60 arrays of 2048 pages each: by default glibc gives them back and faults them in again
-        assert default_faults > 2048
+        # 120 arrays of 8 MB: by default glibc gives them back and faults them in again, at least
+        # once per 2 MB even where transparent huge pages back them
+        assert default_faults > 400
         assert faults < 100
     else:  # another C library: nothing is changed, and it says so
         assert not kept
