@@ -75,19 +75,13 @@ def test_bad_fields(tmp_path, change, replacement, message):
     assert str(path) in str(error.value)
 
 
-def test_bad_csv_names_the_line(tmp_path):
-    path = tmp_path / "task.csv"
-    path.write_text("t,x\n0,0\n0.1,abc\n0.2,1\n")
-    with pytest.raises(ConfigError, match="line 3"):
-        load_task(path)
-
-
 @pytest.mark.parametrize("text, message", [
+    ("t,x\n0,0\n0.1,abc\n0.2,1\n", "line 3: not a number"),
     ("t,x,y\n0,0,0\n0.1,0,nan\n0.2,1,0\n", "line 3: y is nan"),
     ("t,x,y\n0,0,0\n0.1,0,0\n0.15,1,0\n", "line 4: time step 0.05 s"),
     ("t,x,y\n0,0,0\n-0.1,0,0\n", "line 3: time step -0.1 s"),
 ])
-def test_bad_csv_values_name_the_line_and_the_field(tmp_path, text, message):
+def test_bad_csv_names_the_line_and_the_field(tmp_path, text, message):
     path = tmp_path / "task.csv"
     path.write_text(text)
     with pytest.raises(ConfigError, match=message):
