@@ -82,7 +82,10 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
         RedresError: (subclasses) unreachable poses, bad weights, limits that cannot hold,
             a failed QP stage, a change of working mode; each names where.
     """
-    task = default_task(robot) if task is None else load_task(task) if isinstance(task, (str, os.PathLike)) else task
+    if task is None:
+        task = default_task(robot)
+    elif isinstance(task, (str, os.PathLike)):
+        task = load_task(task)
     if config is None:
         config = default_config(robot)
     elif isinstance(config, (str, os.PathLike)):

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
+from typing import TypeVar
 
 import numpy as np
 
@@ -75,7 +76,10 @@ class Limits:
     position: tuple[float | Vector, float | Vector] | None = None
 
 
-def _settings(value: object, kind: type, name: str) -> object:
+_Settings = TypeVar("_Settings", "Weights", "Limits")
+
+
+def _settings(value: object, kind: type[_Settings], name: str) -> _Settings:
     """A :class:`Weights` or :class:`Limits` from one, from a mapping of its fields (the others
     at their defaults), or from None (all defaults).
 
