@@ -270,6 +270,10 @@ class RobotModel:
         # rows of the stacked frame Jacobians, gathered by fancy indexing in one step.
         self._fast = bool(np.all(np.asarray(component, dtype=int) < 3))
         self._gather = (np.array(child, dtype=int), np.array(parent, dtype=int), np.array(component, dtype=int))
+        self._variation_rows = (np.array(child + parent + [0] * len(self._task_rows), dtype=int),
+                                np.concatenate([self._gather[2], self._gather[2], self._task_rows]).astype(int))
+        """(frame slots, components) of the Jacobian rows whose variations the fast path needs:
+        the kept loop rows at the child, then at the parent frames, then the task rows."""
         self._build_tree(select=True)
 
     def _build_tree(self, select: bool) -> None:
@@ -844,11 +848,8 @@ class RobotModel:
             Shapes (N, D, rows, nv) and (N, D, m, nv).
         """
         if self._fast:  # only the kept loop rows and the task rows
-            child, parent, component = self._gather
-            slots = np.concatenate([child, parent, np.zeros(len(self._task_rows), dtype=int)])
-            variations = self._tree.jacobian_variation(states, velocity, (slots, np.concatenate(
-                [component, component, self._task_rows])))
-            count = len(child)
+            variations = self._tree.jacobian_variation(states, velocity, self._variation_rows)
+            count = len(self._gather[0])
             return variations[:, :, :count] - variations[:, :, count:2 * count], variations[:, :, 2 * count:]
         frames = 1 + 2 * len(self.loops)
         variations = self._tree.jacobian_variation(states, velocity, (np.repeat(np.arange(frames), 6),
