@@ -1,7 +1,7 @@
 r"""Exact whole-horizon solution of the smoothing problem with O(n) banded linear algebra.
 
 Per actuator the problem (eqs. 3-9, every limit hard, a hard ``a(n) = 0`` an equality) is
-one convex QP over the horizon. It is solved in two phases, each a few banded LAPACK
+one convex QP over the horizon. It is solved in two phases, each a few banded
 factorisations with numpy vectorised over the horizon (no Python loop over stages); the
 actuators are independent and their blocks are stacked into one band:
 
@@ -12,7 +12,8 @@ actuators are independent and their blocks are stacked into one band:
    position ``dt^3 q_k``. The unknowns are ``q_3 .. q_{n+1}`` and ``w = a(n) / dt``
    (``q_{n+2} = 2 q_{n+1} - q_n + w``), one-to-one with ``u_0 .. u_{n-1}``; a hard
    ``a(n) = 0`` pins ``w = 0``. The cost is a sum of squares of these forms, so each Newton
-   matrix is banded SPD with bandwidth 3: one ``dpbtrf`` and two ``dpbtrs`` per iteration.
+   matrix is banded SPD with bandwidth 3: one banded Cholesky factorisation and two solves
+   per iteration (:mod:`~redres.smoothing.band_kernels`).
    It ends at a relative duality gap and residuals of ``tolerance`` with a stable proposal
    of the active set (see :func:`_interior_point`); ~10-20 iterations.
 2. **Exact polish** on the full-state KKT system (per stage ``zeta, v, a, u`` and the three
@@ -25,8 +26,8 @@ actuators are independent and their blocks are stacked into one band:
    at a time per family and actuator and the solve repeated (primal-dual active-set
    steps); usually the first solve certifies.
 
-Why two forms: the condensed Newton matrix is small (n unknowns per actuator, ~0.1 us per
-unknown in LAPACK) but forms ``G^T D G``; when active slacks vanish, D spans ~1e20 and the
+Why two forms: the condensed Newton matrix is small (n unknowns per actuator, ~10 ns per
+unknown to factorise) but forms ``G^T D G``; when active slacks vanish, D spans ~1e20 and the
 Schur complements after an active arc become differences of huge numbers (the
 factorisation fails). The interior point therefore caps the weights. The full-state system
 keeps every limit on the diagonal and its unknowns in their own units, which makes the
@@ -56,6 +57,7 @@ from scipy.linalg import lapack
 
 from redres._typing import Matrix
 from redres.exceptions import QPSubproblemFailed
+from redres.smoothing import band_kernels
 from redres.smoothing.problem import SmoothingProblem, Trajectory
 
 FAMILIES = ("jerk", "acceleration", "velocity", "position")
@@ -325,7 +327,7 @@ def _interior_point(data: _Data, tolerance: float, max_iterations: int
             weight = mask * z / (s + delta * z)
             d = two_w.copy()
             d[fam] += weight.sum(0)
-            factor, info = lapack.dpbtrf(op.normal_band(d))
+            factor, info = band_kernels.cholesky(op.normal_band(d))
             if info == 0:
                 break
             delta[:, (info - 1) // n] *= 100.0
@@ -339,7 +341,7 @@ def _interior_point(data: _Data, tolerance: float, max_iterations: int
             shifted = r_p + s + extra / z
             g = grad.copy()
             g[fam] += (sign * weight * shifted).sum(0)
-            step = lapack.dpbtrs(factor, -op.adjoint(g).ravel())[0].reshape(nr, n)
+            step = band_kernels.solve(factor, -op.adjoint(g).ravel()).reshape(nr, n)
             d_y = op.apply(step)
             d_z = -weight * (sign * d_y[fam] + shifted)
             return step, d_y, -mask * (s + (extra + s * d_z) / z), d_z

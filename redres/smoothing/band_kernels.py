@@ -1,0 +1,53 @@
+"""Banded Cholesky factorisation and solves for narrow bands, compiled.
+
+LAPACK's ``dpbtrf``/``dpbtrs`` make BLAS calls per column, which for a bandwidth of 3 cost
+more than the arithmetic (about 0.4 ms at n = 3000 here); these loops do the same
+factorisation A = U^T U without them. Storage is LAPACK's upper band form:
+``band[kd + i - j, j] = A[i, j]`` for ``max(0, j - kd) <= i <= j``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def cholesky(band: np.ndarray) -> tuple[np.ndarray, int]:
+    """U with A = U^T U, in the same band form, and LAPACK's ``info``: 0, or the order k >= 1 of
+    the first leading minor that is not positive definite (U is then incomplete)."""
+    kd, n = band.shape[0] - 1, band.shape[1]
+    factor = band.copy()
+    for j in range(n):
+        first = max(0, j - kd)
+        for i in range(first, j):  # U[i, j] = (A[i, j] - sum_k U[k, i] U[k, j]) / U[i, i]
+            value = factor[kd + i - j, j]
+            for k in range(max(first, i - kd), i):
+                value -= factor[kd + k - i, i] * factor[kd + k - j, j]
+            factor[kd + i - j, j] = value / factor[kd, i]
+        pivot = factor[kd, j]
+        for k in range(first, j):
+            pivot -= factor[kd + k - j, j] ** 2
+        if not pivot > 0.0:  # also NaN
+            return factor, j + 1
+        factor[kd, j] = np.sqrt(pivot)
+    return factor, 0
+
+
+@njit(cache=True)
+def solve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """x with U^T U x = rhs for the ``factor`` U of :func:`cholesky`, rhs of shape (n,)."""
+    kd, n = factor.shape[0] - 1, factor.shape[1]
+    reciprocal = 1.0 / factor[kd]  # off the recurrences' critical path
+    x = rhs.copy()
+    for j in range(n):  # U^T y = rhs
+        value = x[j]
+        for k in range(max(0, j - kd), j):
+            value -= factor[kd + k - j, j] * x[k]
+        x[j] = value * reciprocal[j]
+    for j in range(n - 1, -1, -1):  # U x = y
+        value = x[j]
+        for i in range(j + 1, min(n, j + kd + 1)):
+            value -= factor[kd + j - i, i] * x[i]
+        x[j] = value * reciprocal[j]
+    return x
