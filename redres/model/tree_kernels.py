@@ -8,24 +8,24 @@ builds them once per model (and per row request). Compiled by numba on first use
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from redres._compiled import compiled
 
 
-@njit(cache=True)
+@compiled
 def _cross_into(out: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@njit(cache=True)
+@compiled
 def _cross_component(a: np.ndarray, b: np.ndarray, k: int) -> float:
     """Component k of a x b."""
     k1, k2 = (k + 1) % 3, (k + 2) % 3
     return a[k1] * b[k2] - a[k2] * b[k1]
 
 
-@njit(cache=True)
+@compiled
 def frame_states(q: np.ndarray, parents: np.ndarray, idx_q: np.ndarray, revolute: np.ndarray,
                  constants: np.ndarray, frame_joint: np.ndarray, frame_constants: np.ndarray,
                  column_joint: np.ndarray, pair_frame: np.ndarray, pair_column: np.ndarray,
@@ -100,7 +100,7 @@ def frame_states(q: np.ndarray, parents: np.ndarray, idx_q: np.ndarray, revolute
     return positions, rotations, jacobians, axes, origins
 
 
-@njit(cache=True)
+@compiled
 def jacobian_variation(positions: np.ndarray, axes: np.ndarray, origins: np.ndarray, velocity: np.ndarray,
                        column_order: np.ndarray, column_parent: np.ndarray, column_revolute: np.ndarray,
                        frame_column: np.ndarray, pair_frame: np.ndarray, pair_column: np.ndarray,

@@ -9,10 +9,10 @@ factorisation A = U^T U without them. Storage is LAPACK's upper band form:
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from redres._compiled import compiled
 
 
-@njit(cache=True)
+@compiled
 def cholesky(band: np.ndarray) -> tuple[np.ndarray, int]:
     """U with A = U^T U, in the same band form, and LAPACK's ``info``: 0, or the order k >= 1 of
     the first leading minor that is not positive definite (U is then incomplete)."""
@@ -34,7 +34,7 @@ def cholesky(band: np.ndarray) -> tuple[np.ndarray, int]:
     return factor, 0
 
 
-@njit(cache=True)
+@compiled
 def solve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """x with U^T U x = rhs for the ``factor`` U of :func:`cholesky`, rhs of shape (n,)."""
     kd, n = factor.shape[0] - 1, factor.shape[1]
