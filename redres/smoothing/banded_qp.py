@@ -406,10 +406,9 @@ class _StateKKT:
         # and unscaled LU factors lose rank on such rows.
         largest = functools.reduce(np.maximum, np.abs(self.coef))
         self.row_scale = 1.0 / np.where(largest > 0, largest, 1.0)  # zero rows: always fixed
-        band = np.zeros((2 * _KL + _KU + 1, size + 8))  # 4 spare columns a side
+        self.band = np.zeros((2 * _KL + _KU + 1, size + 8), order="F")  # LAPACK's layout; 4 spare columns a side
         for o in range(-4, 5):  # A[i, i+o] sits at band[KL + KU - o, i + o]
-            band[_KL + _KU - o, 4 + o:4 + o + size] = self.coef[o + 4] * self.row_scale
-        self.band = np.asfortranarray(band)
+            self.band[_KL + _KU - o, 4 + o:4 + o + size] = self.coef[o + 4] * self.row_scale
         self.rhs = rhs.ravel()
         fixed = np.zeros((nr, n + 1, _BLOCK), dtype=bool)
         fixed[:, 0, :3] = True  # initial rest at zeta_r(0)
