@@ -35,6 +35,7 @@ from scipy.sparse.csgraph import connected_components, maximum_bipartite_matchin
 
 from ..exceptions import (ClosureNotSatisfied, DescriptionError, FrameNotFound, JointNotFound, MobilityMismatch,
                           PoseUnreachable, WorkingModeChanged)
+from . import map_kernels
 from .closure import LoopConstraint
 from .description import RobotDescription
 from .tree_kinematics import FrameStates, TreeKinematics
@@ -713,15 +714,11 @@ class RobotModel:
             S^-1, shape (N, unknown, unknown), and Phi, shape (N, nv, m + redundancy).
         """
         if self._maps is None or self._maps[0] is not states:
-            matrix = self._system(states)[1]
-            m, nr = len(self.task_coordinates), len(self.redundant_names)
-            right = np.zeros((len(matrix), matrix.shape[1], m + nr))
-            right[:, len(self.rows):, :m] = np.eye(m)
-            right[:, :, m:] = -matrix[:, :, self.redundant_v]
-            inverse = np.linalg.inv(matrix[:, :, self._unknown_v])
-            maps = np.zeros((len(matrix), self.model.nv, m + nr))
-            maps[:, self._unknown_v] = inverse @ right
-            maps[:, self.redundant_v, m:] = np.eye(nr)
+            inverse, maps, regular = map_kernels.tangent_maps(
+                np.ascontiguousarray(self._system(states)[1]), self._unknown_v, self.redundant_v,
+                len(self.task_coordinates))
+            if not regular:
+                raise np.linalg.LinAlgError("singular inverse-kinematics Jacobian (type-I singularity)")
             self._maps = (states, inverse, maps)
         return self._maps[1], self._maps[2]
 
@@ -805,29 +802,17 @@ class RobotModel:
         batch, single = _batch(q)
         states = self._states(batch)
         inverse, maps = self._tangent_maps(states)
-        m, na = len(self.task_coordinates), len(self.actuated_names)
+        m = len(self.task_coordinates)
         others, redundant = self._actuator_columns
         tangents = maps[:, :, m:]
         d_loops, d_task = self._jacobian_variation(states, np.swapaxes(tangents, 1, 2))
-        # d Phi / dzeta_j = -S^-1 dC_j Phi: on the other actuators' rows for dJ, on all unknown rows for W
-        d_constraints = np.concatenate([d_loops, d_task], axis=2)
-        d_maps = -((inverse[:, None, self._other_rows] @ d_constraints) @ maps[:, None])
-        inverse_p = np.linalg.inv(maps[:, self.actuated_v[others], :m])  # J_theta
-        j_zeta = -inverse_p @ maps[:, self.actuated_v[others], m:]
-        jacobian = np.empty((len(batch), m, na))
-        jacobian[:, :, others], jacobian[:, :, redundant] = inverse_p, j_zeta
-        d_theta = -inverse_p[:, None] @ d_maps[:, :, :, :m] @ inverse_p[:, None]
-        derivatives = np.empty((len(batch), len(redundant), m, na))
-        derivatives[:, :, :, others] = d_theta
-        derivatives[:, :, :, redundant] = -(d_theta @ maps[:, None, self.actuated_v[others], m:]
-                                           + inverse_p[:, None] @ d_maps[:, :, :, m:])
-        results = (jacobian, derivatives, tangents)
-        if with_curvatures:
-            count = len(batch) if with_curvatures is True else int(with_curvatures)
-            d_unknown = -((inverse[:count, None] @ d_constraints[:count]) @ maps[:count, None, :, m:])
-            curvatures = np.zeros((count, self.model.nv, len(redundant), len(redundant)))
-            curvatures[:, self._unknown_v] = np.moveaxis(d_unknown, 1, 3)  # [., v, i, j]: d/dzeta_j of V[., v, i]
-            results += (0.5 * (curvatures + np.swapaxes(curvatures, 2, 3)),)
+        count = 0 if not with_curvatures else len(batch) if with_curvatures is True else int(with_curvatures)
+        jacobian, derivatives, curvatures, regular = map_kernels.redundancy_derivatives(
+            inverse, maps, np.concatenate([d_loops, d_task], axis=2), self._unknown_v, self._other_rows,
+            self.actuated_v[others], others, redundant, count)
+        if not regular:
+            raise np.linalg.LinAlgError("singular forward-kinematics Jacobian (type-II singularity)")
+        results = (jacobian, derivatives, tangents) + ((curvatures,) if with_curvatures else ())
         return tuple(r[0] for r in results) if single else results
 
     @cached_property

@@ -1,4 +1,4 @@
-"""Forward kinematics of a Pinocchio tree model at many configurations at once, in numpy.
+"""Forward kinematics of a Pinocchio tree model at many configurations at once.
 
 For a tree of 1-DOF revolute and prismatic joints (aligned or unaligned axes a_i), joint i with
 parent p and placement M_i is placed in the world at oMi = oMp * M_i * exp(a_i q_i), the motion
@@ -123,7 +123,7 @@ class TreeKinematics:
 
     @property
     def vectorized(self) -> bool:
-        """True when every joint type is supported natively (no loop over configurations)."""
+        """True when every joint type is supported natively (compiled kernels; else Pinocchio per configuration)."""
         return self._vectorized
 
     def evaluate(self, q: np.ndarray) -> FrameStates:
