@@ -60,3 +60,14 @@ def test_singular_maps_raise_like_numpy() -> None:
     states = robot._states(robot.q_home[None])
     with pytest.raises(np.linalg.LinAlgError, match="singular"):
         robot._tangent_maps(replace(states, jacobians=np.zeros_like(states.jacobians)))
+
+
+def test_newton_steps_solve_each_system_and_mark_the_singular_ones() -> None:
+    rng = np.random.default_rng(8)
+    matrices, residuals = rng.standard_normal((6, 5, 5)), rng.standard_normal((6, 5))
+    matrices[2, :, 1] = 0.0  # singular
+    steps = map_kernels.newton_steps(matrices, residuals)
+    regular = np.arange(6) != 2
+    np.testing.assert_allclose(steps[regular], -np.linalg.solve(matrices[regular], residuals[regular][:, :, None])[:, :, 0],
+                               rtol=1e-10, atol=1e-12)
+    assert np.all(np.isinf(steps[2]))

@@ -1,10 +1,12 @@
-"""Compiled loops of the inverse kinematics' tangent maps and their derivatives in zeta.
+"""Compiled loops of the inverse kinematics' linear algebra: Newton steps, tangent maps and
+their derivatives in zeta.
 
 The formulas are those of :meth:`~redres.model.robot_model.RobotModel.redundancy_derivatives`;
-each configuration's small dense systems (a 9 x 9 inverse for the 3PRRR) are solved in one
-loop instead of one LAPACK call each. A matrix that is exactly singular (a zero pivot, as
-LAPACK's ``getrf`` reports it) makes the kernels return ``False``; their callers raise
-:class:`numpy.linalg.LinAlgError` then, as numpy's ``inv`` would.
+each configuration's small dense systems (9 x 9 for the 3PRRR) are solved in one loop
+instead of one LAPACK call each. A matrix that is exactly singular (a zero pivot, as
+LAPACK's ``getrf`` reports it) is reported, not raised: :func:`newton_steps` gives it an
+infinite step, the others return ``False`` and their callers raise :class:`numpy.linalg.LinAlgError`, as
+numpy's ``inv`` would.
 """
 
 from __future__ import annotations
@@ -44,6 +46,48 @@ def _invert(matrix: np.ndarray, out: np.ndarray) -> bool:
                     work[i, c] -= factor * work[j, c]
                     out[i, c] -= factor * out[j, c]
     return True
+
+
+@compiled
+def newton_steps(matrices: np.ndarray, residuals: np.ndarray) -> np.ndarray:
+    """Steps -A^-1 r for square systems A (N, n, n) and residuals r (N, n) (LU, partial pivoting),
+    shape (N, n); all inf where A is singular."""
+    count, n = residuals.shape
+    steps = np.empty((count, n))
+    work = np.empty((n, n))
+    for k in range(count):
+        work[:] = matrices[k]
+        x = steps[k]
+        for r in range(n):
+            x[r] = -residuals[k, r]
+        regular = True
+        for j in range(n):
+            pivot = j
+            for i in range(j + 1, n):
+                if abs(work[i, j]) > abs(work[pivot, j]):
+                    pivot = i
+            if work[pivot, j] == 0.0:
+                regular = False
+                break
+            if pivot != j:
+                for c in range(n):
+                    work[j, c], work[pivot, c] = work[pivot, c], work[j, c]
+                x[j], x[pivot] = x[pivot], x[j]
+            for i in range(j + 1, n):
+                factor = work[i, j] / work[j, j]
+                if factor != 0.0:
+                    for c in range(j + 1, n):
+                        work[i, c] -= factor * work[j, c]
+                    x[i] -= factor * x[j]
+        if not regular:
+            x[:] = np.inf
+            continue
+        for j in range(n - 1, -1, -1):
+            value = x[j]
+            for c in range(j + 1, n):
+                value -= work[j, c] * x[c]
+            x[j] = value / work[j, j]
+    return steps
 
 
 @compiled

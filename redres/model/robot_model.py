@@ -461,14 +461,8 @@ class RobotModel:
             done = norms[index] < tolerance
             converged[index[done]] = True
             index, residual, matrix = index[~done], residual[~done], matrix[~done]
-            if matrix.shape[1] == matrix.shape[2]:
-                try:
-                    delta = -np.linalg.solve(matrix, residual[:, :, None])[:, :, 0]
-                except np.linalg.LinAlgError:  # some are singular: they fail, the others go on
-                    singular = np.abs(np.linalg.det(matrix)) < 1e-300
-                    matrix[singular] = np.eye(matrix.shape[1])
-                    delta = -np.linalg.solve(matrix, residual[:, :, None])[:, :, 0]
-                    delta[singular] = np.inf
+            if matrix.shape[1] == matrix.shape[2]:  # singular ones get inf steps: they fail, the others go on
+                delta = map_kernels.newton_steps(np.ascontiguousarray(matrix), np.ascontiguousarray(residual))
             else:
                 delta = -np.einsum("nij,nj->ni", np.linalg.pinv(matrix), residual)
             size = np.abs(delta).max(axis=1, initial=0.0)
