@@ -26,7 +26,7 @@ actuators are independent and their blocks are stacked into one band:
    at a time per family and actuator and the solve repeated (primal-dual active-set
    steps); usually the first solve certifies.
 
-Why two forms: the condensed Newton matrix is small (n unknowns per actuator, ~10 ns per
+Why two forms: the condensed Newton matrix is small (n unknowns per actuator, 30-50 ns per
 unknown to factorise) but forms ``G^T D G``; when active slacks vanish, D spans ~1e20 and the
 Schur complements after an active arc become differences of huge numbers (the
 factorisation fails). The interior point therefore caps the weights. The full-state system
@@ -299,7 +299,6 @@ def _interior_point(data: _Data, tolerance: float, max_iterations: int
     delta = ((op.base[:, fam] ** 2).sum(0)[:, None, None]
              / (CONDITIONING * curvature[None, :, None]))  # (L, Nr, 1)
     two_w = 2.0 * data.weight
-    x = np.zeros((nr, n))
     y = np.zeros((4, nr, n))
     s = np.where(has, np.maximum(-sign * bounds, 1e-2 * data.scale), 1.0)
     cost = (data.weight * data.target ** 2).sum((0, 2)) + data.constant
@@ -336,15 +335,16 @@ def _interior_point(data: _Data, tolerance: float, max_iterations: int
             raise QPSubproblemFailed(f"{names[i]}: banded QP Newton matrix singular at "
                                      f"interior-point iteration {it}, stage {stage}", stage=stage)
 
-        def direction(extra: Matrix | float) -> tuple[Matrix, Matrix, Matrix, Matrix]:
-            """Newton step (dx, dy, ds, dz) towards the complementarity ``s z = -extra``."""
+        def direction(extra: Matrix | float) -> tuple[Matrix, Matrix, Matrix]:
+            """Newton step (dy, ds, dz) of the row values (y = G x), slacks and multipliers towards
+            the complementarity ``s z = -extra``."""
             shifted = r_p + s + extra / z
             g = grad.copy()
             g[fam] += (sign * weight * shifted).sum(0)
             step = band_kernels.solve(factor, -op.adjoint(g).ravel()).reshape(nr, n)
             d_y = op.apply(step)
             d_z = -weight * (sign * d_y[fam] + shifted)
-            return step, d_y, -mask * (s + (extra + s * d_z) / z), d_z
+            return d_y, -mask * (s + (extra + s * d_z) / z), d_z
 
         def longest(d_s: Matrix, d_z: Matrix) -> np.ndarray:
             """Largest step in [0, 1] per actuator that keeps s, z >= 0."""
@@ -352,14 +352,12 @@ def _interior_point(data: _Data, tolerance: float, max_iterations: int
                 ratio = np.minimum(s / np.maximum(-d_s, _TINY), z / np.maximum(-d_z, _TINY))
             return np.minimum(ratio.min((0, 1, 3), initial=1.0), 1.0)
 
-        _, _, ds, dz = direction(0.0)
+        _, ds, dz = direction(0.0)
         a = longest(ds, dz)[:, None]
         gap_aff = (mask * (s + a * ds) * (z + a * dz)).sum((0, 1, 3))
         target_gap = np.minimum(gap_aff / np.maximum(gap, _TINY), 1.0) ** 3 * gap / count
-        dx, dy, ds, dz = direction(mask * (ds * dz - target_gap[:, None]))
-        a = np.where(done, 0.0, STEP_TO_BOUNDARY * longest(ds, dz))
-        x += a[:, None] * dx
-        a = a[:, None]
+        dy, ds, dz = direction(mask * (ds * dz - target_gap[:, None]))
+        a = np.where(done, 0.0, STEP_TO_BOUNDARY * longest(ds, dz))[:, None]
         y += a * dy
         s += a * ds
         z += a * dz
