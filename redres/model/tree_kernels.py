@@ -8,6 +8,7 @@ builds them once per model (and per row request). Compiled by numba on first use
 from __future__ import annotations
 
 import numpy as np
+
 from redres._compiled import compiled
 
 

@@ -9,6 +9,7 @@ factorisation A = U^T U without them. Storage is LAPACK's upper band form:
 from __future__ import annotations
 
 import numpy as np
+
 from redres._compiled import compiled
 
 
