@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._compiled import compile_timer
 from .allocator import keep_freed_memory
 from .exceptions import RedresError
 
@@ -115,13 +116,18 @@ def _planning_inputs(args: argparse.Namespace, robot):
     return task, config
 
 
-def _summary(plan) -> str:
+def _summary(plan, compiling: float = 0.0) -> str:
+    """The closing summary; ``compiling``: numba's compiling before the plan (at the robot's load) [s]."""
     timing = plan.meta["timing"]
     total = sum(timing.values())
     lines = [f"plan {plan.meta['robot']} {plan.meta.get('variant') or ''} task {plan.meta['task']}: "
              f"{len(plan.t) - 1} steps of {plan.meta['dt'] * 1e3:g} ms"]
     lines += [f"  {stage:<20} {seconds * 1e3:9.1f} ms" for stage, seconds in timing.items()]
     lines.append(f"  {'total':<20} {total * 1e3:9.1f} ms")
+    compiling += plan.meta.get("compiling", 0.0)
+    if compiling:
+        lines.append(f"  (and {compiling:.1f} s for numba to compile redres's kernels: once after installing, "
+                     "then cached)")
     if plan.zeta.shape[1]:
         projection = plan.meta["gradient_projection"]
         missed = ("; above it: the task's own time step cannot resolve the flow there, e.g. where it jumps"
@@ -146,11 +152,12 @@ def _command_plan(args: argparse.Namespace) -> None:
     from .planning import plan
 
     keep_freed_memory()
-    robot = _load(args)
+    with compile_timer() as compiled:
+        robot = _load(args)
     task, config = _planning_inputs(args, robot)
     result = plan(robot, task, config, progress=ProgressBar())
     out = result.save(args.out)
-    print(_summary(result))
+    print(_summary(result, compiled.seconds))
     print(f"  wrote {out}")
     if args.plots:
         from .plots import plot_plan

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -24,3 +25,26 @@ def test_kernels_compile_without_a_writable_cache() -> None:
                             timeout=300)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "NullCache"
+
+
+TIMING_PROBE = """
+import json
+import redres
+robot = redres.load("3prrr", variant="3PRRR")
+first, second = redres.plan(robot), redres.plan(robot)
+print(json.dumps([first.meta["compiling"], sum(first.meta["timing"].values()),
+                  second.meta["compiling"], sum(second.meta["timing"].values())]))
+"""
+
+
+def test_plan_timing_leaves_numba_compiling_apart() -> None:
+    """With no disk cache every process compiles: the first plan's compiling is reported apart from its
+    stage times, which are then those of a warm plan (the second, which compiles nothing)."""
+    environment = {**os.environ, "NUMBA_CACHE_LOCATOR_CLASSES": "IPythonCacheLocator"}
+    result = subprocess.run([sys.executable, "-c", TIMING_PROBE], capture_output=True, text=True, env=environment,
+                            timeout=600)
+    assert result.returncode == 0, result.stderr
+    first_compiling, first_stages, second_compiling, second_stages = json.loads(result.stdout.strip().splitlines()[-1])
+    assert first_compiling > 1.0  # the map kernels and the Cholesky (the tree kernels compiled at the load)
+    assert second_compiling == 0.0
+    assert first_stages < 3.0 * second_stages + 0.5, (first_stages, second_stages)

@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
+from .._compiled import compile_timer
 from ..costs import build_cost
 from ..exceptions import ConfigError, RedresError
 from ..model.robot_model import RobotModel
@@ -64,6 +66,22 @@ def _limits(robot: RobotModel, config: PlanningConfig) -> Limits:
     )
 
 
+class _Stopwatch:
+    """Seconds per stage, less numba's compiling (first use after installing), kept apart."""
+
+    def __init__(self) -> None:
+        self.timing: dict[str, float] = {}
+        self.compiling = 0.0
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        start = time.perf_counter()
+        with compile_timer() as compiled:
+            yield
+        self.timing[name] = time.perf_counter() - start - compiled.seconds
+        self.compiling += compiled.seconds
+
+
 def plan(robot: RobotModel, task: Task | str | Path | None = None, config: PlanningConfig | str | Path | None = None,
          progress: Progress | None = None) -> Plan:
     """Plan the inputs of all actuators of ``robot`` along ``task``.
@@ -76,7 +94,9 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
         progress: Called as ``progress(stage, done, total)``.
 
     Returns:
-        The :class:`Plan`; ``plan.meta["timing"]`` holds the seconds per stage.
+        The :class:`Plan`; ``plan.meta["timing"]`` holds the seconds per stage, less numba's
+        compiling of redres's kernels (on their first use after installing), which
+        ``plan.meta["compiling"]`` holds.
 
     Raises:
         RedresError: (subclasses) unreachable poses, bad weights, limits that cannot hold,
@@ -96,51 +116,47 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
     if tuple(task.coordinates) != tuple(robot.task_coordinates):
         raise ConfigError(f"task {task.name!r} has coordinates {list(task.coordinates)} but robot "
                           f"{robot.name!r} has {robot.task_coordinates}")
-    timing: dict[str, float] = {}
     n, nr = task.stages, len(robot.redundant_names)
     weights = Weights(**{**Weights.paper().__dict__, **config.smoothing})
     limits = _limits(robot, config)
     report = (lambda stage: (lambda done, total: progress(stage, done, total))) if progress else (lambda stage: None)
 
-    start = time.perf_counter()
-    if nr:
-        cost = build_cost(robot, config.costs, config.cost_options)
-        reference = gradient_projection(robot, cost, task, tolerance=config.tolerance, accuracy=config.accuracy,
-                                        progress=report("gradient projection"))
-        zeta_ref = reference.zeta
-    else:
-        zeta_ref, reference = np.zeros((n + 1, 0)), None
-    timing["gradient_projection"] = time.perf_counter() - start
+    watch = _Stopwatch()
+    with watch.stage("gradient_projection"):
+        if nr:
+            cost = build_cost(robot, config.costs, config.cost_options)
+            reference = gradient_projection(robot, cost, task, tolerance=config.tolerance, accuracy=config.accuracy,
+                                            progress=report("gradient projection"))
+            zeta_ref = reference.zeta
+        else:
+            zeta_ref, reference = np.zeros((n + 1, 0)), None
 
-    start = time.perf_counter()
-    if nr:
-        smoothed = smooth(zeta_ref, task.dt, weights=weights, limits=limits, method=config.method,
-                          names=robot.redundant_names)
-        zeta, velocity, acceleration, jerk = (smoothed.position, smoothed.velocity, smoothed.acceleration,
-                                              smoothed.jerk)
-        smoothing_meta = {"method": smoothed.method, "asked": config.method, "cost": float(smoothed.cost),
-                          "iterations": int(smoothed.iterations), "fallback": smoothed.fallback,
-                          "active_fraction": float(smoothed.active_fraction)}
-    else:
-        zeta, velocity, acceleration, jerk = (np.zeros((n + 1, 0)),) * 3 + (np.zeros((n, 0)),)
-        smoothing_meta = {"method": None}
-    timing["smoothing"] = time.perf_counter() - start
+    with watch.stage("smoothing"):
+        if nr:
+            smoothed = smooth(zeta_ref, task.dt, weights=weights, limits=limits, method=config.method,
+                              names=robot.redundant_names)
+            zeta, velocity, acceleration, jerk = (smoothed.position, smoothed.velocity, smoothed.acceleration,
+                                                  smoothed.jerk)
+            smoothing_meta = {"method": smoothed.method, "asked": config.method, "cost": float(smoothed.cost),
+                              "iterations": int(smoothed.iterations), "fallback": smoothed.fallback,
+                              "active_fraction": float(smoothed.active_fraction)}
+        else:
+            zeta, velocity, acceleration, jerk = (np.zeros((n + 1, 0)),) * 3 + (np.zeros((n, 0)),)
+            smoothing_meta = {"method": None}
 
-    start = time.perf_counter()
-    if reference is not None:  # start each step from the reference, moved along dq/dzeta
-        path = robot.inverse_kinematics_path(task.poses, zeta, times=task.time,
-                                             q_guess=reference.configuration_guesses(zeta))
-    else:
-        path = robot.inverse_kinematics_path(task.poses, zeta, times=task.time)
-    a_matrices = robot.singularity_matrices(path)[0]  # first: the residual's kinematics are then the same
-    residual = float(np.abs(robot.loop_residual(path)).max(initial=0.0))
-    if residual > LOOP_TOLERANCE:
-        raise RedresError(f"loop residual {residual:.3g} m exceeds {LOOP_TOLERANCE} m along the plan")
-    timing["inverse_kinematics"] = time.perf_counter() - start
-    start = time.perf_counter()
-    singular = np.linalg.svd(a_matrices, compute_uv=False)
-    type2, det_a = singular[:, -1] / singular[:, 0], np.linalg.det(a_matrices)
-    timing["indicators"] = time.perf_counter() - start
+    with watch.stage("inverse_kinematics"):
+        if reference is not None:  # start each step from the reference, moved along dq/dzeta
+            path = robot.inverse_kinematics_path(task.poses, zeta, times=task.time,
+                                                 q_guess=reference.configuration_guesses(zeta))
+        else:
+            path = robot.inverse_kinematics_path(task.poses, zeta, times=task.time)
+        a_matrices = robot.singularity_matrices(path)[0]  # first: the residual's kinematics are then the same
+        residual = float(np.abs(robot.loop_residual(path)).max(initial=0.0))
+        if residual > LOOP_TOLERANCE:
+            raise RedresError(f"loop residual {residual:.3g} m exceeds {LOOP_TOLERANCE} m along the plan")
+    with watch.stage("indicators"):
+        singular = np.linalg.svd(a_matrices, compute_uv=False)
+        type2, det_a = singular[:, -1] / singular[:, 0], np.linalg.det(a_matrices)
 
     meta = {
         "robot": robot.name, "variant": robot.variant, "task": task.name, "task_source": task.source,
@@ -156,7 +172,8 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
         "gradient_projection": None if reference is None else {
             "tolerance": config.tolerance, "accuracy": config.accuracy, "knots": len(reference.knots),
             "error": reference.error, "residual": reference.residual},
-        "smoothing": smoothing_meta, "loop_residual": residual, "timing": timing,
+        "smoothing": smoothing_meta, "loop_residual": residual, "timing": watch.timing,
+        "compiling": watch.compiling,
         "config_source": config.source,
     }
     return Plan(t=task.time, pose=task.poses, zeta_ref=zeta_ref, zeta=zeta, zeta_vel=velocity,
