@@ -1,7 +1,7 @@
 """Banded Cholesky factorisation and solves for narrow bands, compiled.
 
 LAPACK's ``dpbtrf``/``dpbtrs`` make BLAS calls per column, which for a bandwidth of 3 cost
-more than the arithmetic (about 0.4 ms at n = 3000 here); these loops do the same
+more than the arithmetic (0.2-0.4 ms at n = 3000 here, against 0.1 ms); these loops do the same
 factorisation A = U^T U without them. Storage is LAPACK's upper band form:
 ``band[kd + i - j, j] = A[i, j]`` for ``max(0, j - kd) <= i <= j``.
 """
