@@ -49,6 +49,17 @@ def _invert(matrix: np.ndarray, out: np.ndarray) -> bool:
 
 
 @compiled
+def _multiply(a: np.ndarray, b: np.ndarray, scale: float, out: np.ndarray) -> None:
+    """out = scale a b for matrices a (r, s) and b (s, c)."""
+    for i in range(a.shape[0]):
+        for j in range(b.shape[1]):
+            value = 0.0
+            for k in range(a.shape[1]):
+                value += a[i, k] * b[k, j]
+            out[i, j] = scale * value
+
+
+@compiled
 def newton_steps(matrices: np.ndarray, residuals: np.ndarray) -> np.ndarray:
     """Steps -A^-1 r for square systems A (N, n, n) and residuals r (N, n) (LU, partial pivoting),
     shape (N, n); all inf where A is singular."""
@@ -107,6 +118,7 @@ def tangent_maps(systems: np.ndarray, unknown_v: np.ndarray, redundant_v: np.nda
     maps = np.zeros((count, nv, m + nr))
     unknown = np.empty((rows, rows))
     right = np.zeros((rows, m + nr))
+    product = np.empty((rows, m + nr))
     for k in range(count):
         system = systems[k]
         for r in range(rows):
@@ -118,12 +130,9 @@ def tangent_maps(systems: np.ndarray, unknown_v: np.ndarray, redundant_v: np.nda
                 right[r, m + j] = -system[r, redundant_v[j]]
         if not _invert(unknown, inverses[k]):
             return inverses, maps, False
+        _multiply(inverses[k], right, 1.0, product)
         for r in range(rows):
-            for c in range(m + nr):
-                value = 0.0
-                for s in range(rows):
-                    value += inverses[k, r, s] * right[s, c]
-                maps[k, unknown_v[r], c] = value
+            maps[k, unknown_v[r]] = product[r]
         for j in range(nr):
             maps[k, redundant_v[j], m + j] = 1.0
     return inverses, maps, True
@@ -155,60 +164,38 @@ def redundancy_derivatives(inverses: np.ndarray, maps: np.ndarray, variations: n
     jacobians = np.zeros((count, m, actuators))
     derivatives = np.zeros((count, nr, m, actuators))
     curvatures = np.zeros((curved, nv, nr, nr))
-    p_matrix = np.empty((m, m))
-    j_theta = np.empty((m, m))
-    moved = np.empty((rows, columns))
-    d_phi = np.empty((rows, columns))
-    d_theta = np.empty((m, m))
-    half = np.empty((m, m))
+    p_matrix, q_matrix = np.empty((m, m)), np.empty((m, nr))  # P and Q: Phi's rows of the other actuators
+    j_theta, j_zeta = np.empty((m, m)), np.empty((m, nr))
+    moved, d_phi = np.empty((rows, columns)), np.empty((rows, columns))
+    d_p, d_q = np.empty((m, m)), np.empty((m, nr))  # their derivatives: d Phi's rows of the other actuators
+    half, d_theta = np.empty((m, m)), np.empty((m, m))
+    d_zeta, d_zeta_part = np.empty((m, nr)), np.empty((m, nr))
     for k in range(count):
         phi, inverse = maps[k], inverses[k]
         for a in range(m):
-            for b in range(m):
-                p_matrix[a, b] = phi[other_v[a], b]
+            p_matrix[a] = phi[other_v[a], :m]
+            q_matrix[a] = phi[other_v[a], m:]
         if not _invert(p_matrix, j_theta):
             return jacobians, derivatives, curvatures, False
-        for a in range(m):
-            for b in range(m):
-                jacobians[k, a, others[b]] = j_theta[a, b]
-            for j in range(nr):  # J_zeta = -J_theta Q
-                value = 0.0
-                for b in range(m):
-                    value -= j_theta[a, b] * phi[other_v[b], m + j]
-                jacobians[k, a, redundant[j]] = value
+        _multiply(j_theta, q_matrix, -1.0, j_zeta)  # J_zeta = -J_theta Q
+        for b in range(m):
+            jacobians[k, :, others[b]] = j_theta[:, b]
         for j in range(nr):
-            d_c = variations[k, j]
-            for r in range(rows):  # d Phi (unknown rows) = -S^-1 dC_j Phi
-                for c in range(columns):
-                    value = 0.0
-                    for v in range(nv):
-                        value += d_c[r, v] * phi[v, c]
-                    moved[r, c] = value
-            for r in range(rows):
-                for c in range(columns):
-                    value = 0.0
-                    for s in range(rows):
-                        value -= inverse[r, s] * moved[s, c]
-                    d_phi[r, c] = value
-            for a in range(m):  # dJ_theta = -J_theta dP J_theta
-                for b in range(m):
-                    value = 0.0
-                    for c in range(m):
-                        value += d_phi[other_rows[a], c] * j_theta[c, b]
-                    half[a, b] = value
+            jacobians[k, :, redundant[j]] = j_zeta[:, j]
+        for j in range(nr):
+            _multiply(variations[k, j], phi, 1.0, moved)  # d Phi (unknown rows) = -S^-1 dC_j Phi
+            _multiply(inverse, moved, -1.0, d_phi)
             for a in range(m):
-                for b in range(m):
-                    value = 0.0
-                    for c in range(m):
-                        value -= j_theta[a, c] * half[c, b]
-                    d_theta[a, b] = value
-                    derivatives[k, j, a, others[b]] = value
-            for a in range(m):  # dJ_zeta = -(dJ_theta Q + J_theta dQ)
-                for i in range(nr):
-                    value = 0.0
-                    for b in range(m):
-                        value -= d_theta[a, b] * phi[other_v[b], m + i] + j_theta[a, b] * d_phi[other_rows[b], m + i]
-                    derivatives[k, j, a, redundant[i]] = value
+                d_p[a] = d_phi[other_rows[a], :m]
+                d_q[a] = d_phi[other_rows[a], m:]
+            _multiply(d_p, j_theta, 1.0, half)  # dJ_theta = -J_theta dP J_theta
+            _multiply(j_theta, half, -1.0, d_theta)
+            _multiply(d_theta, q_matrix, -1.0, d_zeta)  # dJ_zeta = -(dJ_theta Q + J_theta dQ)
+            _multiply(j_theta, d_q, -1.0, d_zeta_part)
+            for b in range(m):
+                derivatives[k, j, :, others[b]] = d_theta[:, b]
+            for i in range(nr):
+                derivatives[k, j, :, redundant[i]] = d_zeta[:, i] + d_zeta_part[:, i]
             if k < curved:  # d V[., i] / dzeta_j on the unknown rows
                 for r in range(rows):
                     for i in range(nr):
