@@ -17,13 +17,10 @@ from redres._compiled import compiled
 
 
 @compiled
-def _invert(matrix: np.ndarray, out: np.ndarray) -> bool:
-    """``out`` = the inverse of a square ``matrix`` (Gauss-Jordan, partial pivoting); False if singular."""
-    n = matrix.shape[0]
-    work = matrix.copy()
-    out[:] = 0.0
-    for i in range(n):
-        out[i, i] = 1.0
+def _solve_in_place(work: np.ndarray, right: np.ndarray) -> bool:
+    """Gauss-Jordan elimination with partial pivoting: ``work`` (n, n) becomes I and ``right``
+    (n, r) becomes work^-1 right; False (both then partly reduced) if work is singular."""
+    n = work.shape[0]
     for j in range(n):
         pivot = j
         for i in range(j + 1, n):
@@ -34,18 +31,28 @@ def _invert(matrix: np.ndarray, out: np.ndarray) -> bool:
         if pivot != j:
             for c in range(n):
                 work[j, c], work[pivot, c] = work[pivot, c], work[j, c]
-                out[j, c], out[pivot, c] = out[pivot, c], out[j, c]
+            for c in range(right.shape[1]):
+                right[j, c], right[pivot, c] = right[pivot, c], right[j, c]
         scale = 1.0 / work[j, j]
-        for c in range(n):
-            work[j, c] *= scale
-            out[j, c] *= scale
+        work[j] *= scale
+        right[j] *= scale
         for i in range(n):
             factor = work[i, j]
             if i != j and factor != 0.0:
                 for c in range(n):
                     work[i, c] -= factor * work[j, c]
-                    out[i, c] -= factor * out[j, c]
+                for c in range(right.shape[1]):
+                    right[i, c] -= factor * right[j, c]
     return True
+
+
+@compiled
+def _invert(matrix: np.ndarray, out: np.ndarray) -> bool:
+    """``out`` = the inverse of a square ``matrix``; False if it is singular."""
+    out[:] = 0.0
+    for i in range(matrix.shape[0]):
+        out[i, i] = 1.0
+    return _solve_in_place(matrix.copy(), out)
 
 
 @compiled
@@ -61,43 +68,17 @@ def _multiply(a: np.ndarray, b: np.ndarray, scale: float, out: np.ndarray) -> No
 
 @compiled
 def newton_steps(matrices: np.ndarray, residuals: np.ndarray) -> np.ndarray:
-    """Steps -A^-1 r for square systems A (N, n, n) and residuals r (N, n) (LU, partial pivoting),
-    shape (N, n); all inf where A is singular."""
+    """Steps -A^-1 r for square systems A (N, n, n) and residuals r (N, n), shape (N, n); all inf
+    where A is singular."""
     count, n = residuals.shape
     steps = np.empty((count, n))
     work = np.empty((n, n))
     for k in range(count):
         work[:] = matrices[k]
-        x = steps[k]
-        for r in range(n):
-            x[r] = -residuals[k, r]
-        regular = True
-        for j in range(n):
-            pivot = j
-            for i in range(j + 1, n):
-                if abs(work[i, j]) > abs(work[pivot, j]):
-                    pivot = i
-            if work[pivot, j] == 0.0:
-                regular = False
-                break
-            if pivot != j:
-                for c in range(n):
-                    work[j, c], work[pivot, c] = work[pivot, c], work[j, c]
-                x[j], x[pivot] = x[pivot], x[j]
-            for i in range(j + 1, n):
-                factor = work[i, j] / work[j, j]
-                if factor != 0.0:
-                    for c in range(j + 1, n):
-                        work[i, c] -= factor * work[j, c]
-                    x[i] -= factor * x[j]
-        if not regular:
-            x[:] = np.inf
-            continue
-        for j in range(n - 1, -1, -1):
-            value = x[j]
-            for c in range(j + 1, n):
-                value -= work[j, c] * x[c]
-            x[j] = value / work[j, j]
+        step = steps[k].reshape((n, 1))  # a view
+        step[:, 0] = -residuals[k]
+        if not _solve_in_place(work, step):
+            steps[k] = np.inf
     return steps
 
 
