@@ -34,8 +34,10 @@ def _solve_in_place(work: np.ndarray, right: np.ndarray) -> bool:
             for c in range(right.shape[1]):
                 right[j, c], right[pivot, c] = right[pivot, c], right[j, c]
         scale = 1.0 / work[j, j]
-        work[j] *= scale
-        right[j] *= scale
+        for c in range(n):
+            work[j, c] *= scale
+        for c in range(right.shape[1]):
+            right[j, c] *= scale
         for i in range(n):
             factor = work[i, j]
             if i != j and factor != 0.0:
@@ -64,6 +66,17 @@ def _multiply(a: np.ndarray, b: np.ndarray, scale: float, out: np.ndarray) -> No
             for k in range(a.shape[1]):
                 value += a[i, k] * b[k, j]
             out[i, j] = scale * value
+
+
+@compiled
+def _gather_rows(matrix: np.ndarray, rows: np.ndarray, first: np.ndarray, rest: np.ndarray) -> None:
+    """The ``rows`` of ``matrix``, split into its first ``first.shape[1]`` columns and the rest."""
+    split = first.shape[1]
+    for a in range(rows.shape[0]):
+        for c in range(split):
+            first[a, c] = matrix[rows[a], c]
+        for c in range(rest.shape[1]):
+            rest[a, c] = matrix[rows[a], split + c]
 
 
 @compiled
@@ -113,7 +126,8 @@ def tangent_maps(systems: np.ndarray, unknown_v: np.ndarray, redundant_v: np.nda
             return inverses, maps, False
         _multiply(inverses[k], right, 1.0, product)
         for r in range(rows):
-            maps[k, unknown_v[r]] = product[r]
+            for c in range(m + nr):
+                maps[k, unknown_v[r], c] = product[r, c]
         for j in range(nr):
             maps[k, redundant_v[j], m + j] = 1.0
     return inverses, maps, True
@@ -153,30 +167,28 @@ def redundancy_derivatives(inverses: np.ndarray, maps: np.ndarray, variations: n
     d_zeta, d_zeta_part = np.empty((m, nr)), np.empty((m, nr))
     for k in range(count):
         phi, inverse = maps[k], inverses[k]
-        for a in range(m):
-            p_matrix[a] = phi[other_v[a], :m]
-            q_matrix[a] = phi[other_v[a], m:]
+        _gather_rows(phi, other_v, p_matrix, q_matrix)
         if not _invert(p_matrix, j_theta):
             return jacobians, derivatives, curvatures, False
         _multiply(j_theta, q_matrix, -1.0, j_zeta)  # J_zeta = -J_theta Q
-        for b in range(m):
-            jacobians[k, :, others[b]] = j_theta[:, b]
-        for j in range(nr):
-            jacobians[k, :, redundant[j]] = j_zeta[:, j]
+        for a in range(m):
+            for b in range(m):
+                jacobians[k, a, others[b]] = j_theta[a, b]
+            for i in range(nr):
+                jacobians[k, a, redundant[i]] = j_zeta[a, i]
         for j in range(nr):
             _multiply(variations[k, j], phi, 1.0, moved)  # d Phi (unknown rows) = -S^-1 dC_j Phi
             _multiply(inverse, moved, -1.0, d_phi)
-            for a in range(m):
-                d_p[a] = d_phi[other_rows[a], :m]
-                d_q[a] = d_phi[other_rows[a], m:]
+            _gather_rows(d_phi, other_rows, d_p, d_q)
             _multiply(d_p, j_theta, 1.0, half)  # dJ_theta = -J_theta dP J_theta
             _multiply(j_theta, half, -1.0, d_theta)
             _multiply(d_theta, q_matrix, -1.0, d_zeta)  # dJ_zeta = -(dJ_theta Q + J_theta dQ)
             _multiply(j_theta, d_q, -1.0, d_zeta_part)
-            for b in range(m):
-                derivatives[k, j, :, others[b]] = d_theta[:, b]
-            for i in range(nr):
-                derivatives[k, j, :, redundant[i]] = d_zeta[:, i] + d_zeta_part[:, i]
+            for a in range(m):
+                for b in range(m):
+                    derivatives[k, j, a, others[b]] = d_theta[a, b]
+                for i in range(nr):
+                    derivatives[k, j, a, redundant[i]] = d_zeta[a, i] + d_zeta_part[a, i]
             if k < curved:  # d V[., i] / dzeta_j on the unknown rows
                 for r in range(rows):
                     for i in range(nr):
