@@ -107,15 +107,6 @@ def _command_inspect(args: argparse.Namespace) -> None:
         _print_inspect(data)
 
 
-def _planning_inputs(args: argparse.Namespace, robot):
-    from .planning import default_config, load_config
-    from .tasks import load_task
-
-    task = load_task(args.task) if args.task else None
-    config = load_config(args.config) if args.config else default_config(robot)
-    return task, config
-
-
 def _summary(plan, compiling: float = 0.0) -> str:
     """The closing summary; ``compiling``: numba's compiling before the plan (at the robot's load) [s]."""
     timing = plan.meta["timing"]
@@ -154,8 +145,7 @@ def _command_plan(args: argparse.Namespace) -> None:
     keep_freed_memory()
     with compile_timer() as compiled:
         robot = _load(args)
-    task, config = _planning_inputs(args, robot)
-    result = plan(robot, task, config, progress=ProgressBar())
+    result = plan(robot, args.task, args.config, progress=ProgressBar())  # None: the robot's defaults
     out = result.save(args.out)
     print(_summary(result, compiled.seconds))
     print(f"  wrote {out}")

@@ -126,19 +126,19 @@ def compare_variants(robot_name: str, folder: Path, task_file: str | None = None
         RedresError: Any planning error, naming the variant.
     """
     from .model import load
-    from .planning import default_config, load_config, plan
+    from .planning import load_config, plan
     from .tasks import load_task
 
     base = load(robot_name)
     variants = base.description.variants
     if not variants:
         raise ConfigError(f"robot {robot_name!r} declares no variants (<redres><variants names=...>)")
+    task = load_task(task_file) if task_file else None  # None: each variant's defaults
+    config = load_config(config_file) if config_file else None
     folder.mkdir(parents=True, exist_ok=True)
     plans, robots, failures = {}, {}, {}
     for variant in variants:
         robot = load(robot_name, variant=variant)
-        task = load_task(task_file) if task_file else None
-        config = load_config(config_file) if config_file else default_config(robot)
         try:
             plans[variant] = plan(robot, task, config,
                                   progress=(lambda s, d, t, v=variant: progress(f"{v} {s}", d, t)) if progress else None)
