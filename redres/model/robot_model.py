@@ -35,7 +35,7 @@ from scipy.sparse.csgraph import connected_components, maximum_bipartite_matchin
 
 from ..exceptions import (ClosureNotSatisfied, DescriptionError, FrameNotFound, JointNotFound, MobilityMismatch,
                           PoseUnreachable, WorkingModeChanged)
-from . import map_kernels
+from . import map_kernels, newton_kernel
 from .closure import LoopConstraint
 from .description import RobotDescription
 from .tree_kinematics import FrameStates, TreeKinematics
@@ -44,9 +44,10 @@ TASK_COORDINATES = {"x": 0, "y": 1, "z": 2, "rz": 5}
 """Supported task coordinates: world position components and the planar angle about z."""
 
 _RANK_SAMPLES = 4
-_NEWTON_TOLERANCE = 1e-12
-_NEWTON_ITERATIONS = 30
-_ACCEPT_STEP = 1e-6
+_NEWTON_TOLERANCE = 1e-12  # [m, rad] residual max-norm of a converged inverse kinematics
+_NEWTON_ITERATIONS = 30  # evaluations per configuration at most
+_ACCEPT_STEP = 1e-6  # [m, rad] a Newton step this small converges without a new evaluation
+_LARGEST_STEP = 10.0  # [m, rad] a Newton step this large fails (Newton left its basin)
 
 
 @dataclass(frozen=True)
@@ -437,12 +438,22 @@ class RobotModel:
         converges quadratically, so a step smaller than ``_ACCEPT_STEP`` leaves a residual
         of order its square (below 1e-12 m here) and is taken without evaluating again.
 
+        The common case (native joints, translation loop rows, a square system) runs in one
+        compiled pass (:func:`~redres.model.newton_kernel.newton`) by the same rules.
+
         Returns:
             Configurations (N, nq), whether each converged (N,), the system's Jacobian
             (free columns) at each one's last evaluation (N, rows, free) and the final
             residual max-norms (N,).
         """
         q = np.array(q, dtype=float)
+        task_rows = 0 if poses is None else len(self.task_coordinates)
+        if self._fast and self._tree.vectorized and len(self._gather[0]) + task_rows == len(free):
+            child, parent, component = self._gather
+            return newton_kernel.newton(
+                q, np.zeros((len(q), 0)) if poses is None else np.asarray(poses, dtype=float), free,
+                self._tree.state_arguments, len(self._tree.frames) * 6 * self.model.nv, child, parent, component,
+                self._task_rows, self._angular, tolerance, _ACCEPT_STEP, _LARGEST_STEP, _NEWTON_ITERATIONS)
         count = len(q)
         active = np.ones(count, dtype=bool)
         converged = np.zeros(count, dtype=bool)
@@ -466,7 +477,7 @@ class RobotModel:
             else:
                 delta = -np.einsum("nij,nj->ni", np.linalg.pinv(matrix), residual)
             size = np.abs(delta).max(axis=1, initial=0.0)
-            failed = ~np.isfinite(size) | (size > 10.0)
+            failed = ~np.isfinite(size) | (size > _LARGEST_STEP)
             step = np.zeros((len(index), self.model.nv))
             step[:, free] = np.where(failed[:, None], 0.0, delta)
             q[index] = self.integrate(q[index], step)

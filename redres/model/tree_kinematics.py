@@ -120,6 +120,10 @@ class TreeKinematics:
         component, pair = np.nonzero(wanted[self._pair_frame].T)
         self._fill = tuple(np.ascontiguousarray(a, dtype=np.int64) for a in (
             component, pair, (self._pair_frame[pair] * 6 + component) * model.nv + self._pair_column[pair]))
+        self.state_arguments = (self._parents, self._idx_q, self._revolute, self._constants, self._frame_joint,
+                                self._frame_constants, self._column_joint, self._pair_frame, self._pair_column,
+                                *self._fill)
+        """The arguments of :func:`~redres.model.tree_kernels.frame_states` after q, but its last."""
 
     @property
     def vectorized(self) -> bool:
@@ -176,9 +180,7 @@ class TreeKinematics:
 
     def _evaluate(self, q: np.ndarray) -> FrameStates:
         positions, rotations, jacobians, axes, origins = tree_kernels.frame_states(
-            q, self._parents, self._idx_q, self._revolute, self._constants, self._frame_joint, self._frame_constants,
-            self._column_joint, self._pair_frame, self._pair_column, *self._fill,
-            len(self.frames) * 6 * self.model.nv)
+            q, *self.state_arguments, len(self.frames) * 6 * self.model.nv)
         return FrameStates(positions, rotations, jacobians.reshape(len(q), len(self.frames), 6, self.model.nv), q,
                            axes, origins)
 

@@ -1,0 +1,60 @@
+"""The compiled Newton pass of the inverse kinematics against the numpy Newton on Pinocchio's
+kinematics (the path of robots with other joint types): same roots, same verdicts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import redres
+from redres.planning.pipeline import default_task
+
+from conftest import load_variant
+
+
+def _both_paths(robot: redres.RobotModel, monkeypatch: pytest.MonkeyPatch, solve):
+    """``solve()`` by the compiled pass, then by numpy on Pinocchio's kinematics."""
+    compiled = solve()
+    with monkeypatch.context() as patch:
+        patch.setattr(robot._tree, "_vectorized", False)  # frames from Pinocchio, Newton in numpy
+        patch.setattr(robot, "_cache", None)
+        reference = solve()
+    robot._cache = None
+    return compiled, reference
+
+
+@pytest.mark.parametrize("variant", ["PRRR+2RRR", "3PRRR"])
+def test_inverse_kinematics_finds_the_same_roots_and_failures(variant: str, monkeypatch) -> None:
+    robot = load_variant(variant)
+    task = default_task(robot)
+    rng = np.random.default_rng(11)
+    rows = np.arange(0, len(task.poses), 25)
+    poses = task.poses[rows].copy()
+    poses[::7, 0] += 0.5  # out of reach: Newton fails there
+    poses[3, 2] += 2 * np.pi  # the angle, one turn off: the error wraps
+    lower, upper = robot.lower[robot.redundant_q], robot.upper[robot.redundant_q]
+    zeta = lower + (upper - lower) * rng.uniform(0.3, 0.7, (len(rows), len(lower)))
+    guess = robot.q_home + 0.05 * rng.standard_normal((len(rows), robot.model.nq))
+    guess[:, robot.redundant_q] = zeta
+    solve = lambda: robot._newton(guess, robot._unknown_v, poses)  # noqa: E731
+    (q, converged, matrices, norms), (q_ref, converged_ref, matrices_ref, norms_ref) = \
+        _both_paths(robot, monkeypatch, solve)
+    np.testing.assert_array_equal(converged, converged_ref)
+    assert converged.sum() >= len(rows) // 2 and not converged[::7].any()
+    np.testing.assert_allclose(norms[converged], norms_ref[converged], atol=1e-10)  # the last evaluation's
+    np.testing.assert_allclose(q[converged], q_ref[converged], atol=1e-10)
+    np.testing.assert_allclose(matrices[converged], matrices_ref[converged], atol=1e-9)
+    assert np.abs(robot.loop_residual(q[converged])).max() < 1e-11
+    np.testing.assert_allclose(robot.pose(q[converged])[:, :2], poses[converged, :2], atol=1e-11)
+
+
+def test_closing_the_loops_alone(monkeypatch) -> None:
+    """Forward kinematics: the loops closed for the passive joints, the actuated held."""
+    robot = load_variant("3PRRR")
+    rng = np.random.default_rng(12)
+    actuated = robot.actuated(robot.q_home) + 0.02 * rng.standard_normal((6, len(robot.actuated_names)))
+    solve = lambda: np.array([robot.forward_kinematics(a, q_guess=robot.q_home) for a in actuated])  # noqa: E731
+    q, q_ref = _both_paths(robot, monkeypatch, solve)
+    np.testing.assert_allclose(q, q_ref, atol=1e-10)
+    np.testing.assert_array_equal(robot.actuated(q), actuated)
+    assert np.abs(robot.loop_residual(q)).max() < 1e-11
