@@ -35,7 +35,7 @@ from scipy.sparse.csgraph import connected_components, maximum_bipartite_matchin
 
 from ..exceptions import (ClosureNotSatisfied, DescriptionError, FrameNotFound, JointNotFound, MobilityMismatch,
                           PoseUnreachable, WorkingModeChanged)
-from . import map_kernels, newton_kernel
+from . import map_kernels, closure_kernels
 from .closure import LoopConstraint
 from .description import RobotDescription
 from .tree_kinematics import FrameStates, TreeKinematics
@@ -269,7 +269,7 @@ class RobotModel:
             parent += [2 + 2 * index] * len(local)
             component += list(local)
         # Fast path: when every kept row is a translation row, the loop rows are differences of
-        # rows of the stacked frame Jacobians, gathered by fancy indexing in one step.
+        # rows of two cut frames' positions and Jacobians (built by closure_kernels.systems).
         self._fast = bool(np.all(np.asarray(component, dtype=int) < 3))
         self._gather = (np.array(child, dtype=int), np.array(parent, dtype=int), np.array(component, dtype=int))
         self._variation_rows = (np.array(child + parent + [0] * len(self._task_rows), dtype=int),
@@ -390,9 +390,8 @@ class RobotModel:
         if not self.loops:
             return np.zeros((count, 0)), np.zeros((count, 0, self.model.nv))
         if self._fast and not full:
-            child, parent, component = self._gather
-            return (states.positions[:, child, component] - states.positions[:, parent, component],
-                    states.jacobians[:, child, component] - states.jacobians[:, parent, component])
+            residual, matrix = self._system(states)
+            return residual, matrix[:, :residual.shape[1]]
         return (self._loop_residual(states, full),
                 np.concatenate([loop.jacobian(states.rotations, states.jacobians, full) for loop in self.loops], 1))
 
@@ -414,6 +413,10 @@ class RobotModel:
 
         Without ``poses`` the task part of the residual is left out.
         """
+        if self._fast:
+            return closure_kernels.systems(states.positions, states.rotations, states.jacobians,
+                                           np.zeros((len(states.positions), 0)) if poses is None else poses,
+                                           *self._gather, self._task_rows, self._angular)
         residual, loops = self._loop_terms(states)
         values, task = self._task_terms(states)
         matrix = np.concatenate([loops, task], axis=1)
@@ -439,7 +442,7 @@ class RobotModel:
         of order its square (below 1e-12 m here) and is taken without evaluating again.
 
         The common case (native joints, translation loop rows, a square system) runs in one
-        compiled pass (:func:`~redres.model.newton_kernel.newton`) by the same rules.
+        compiled pass (:func:`~redres.model.closure_kernels.newton`) by the same rules.
 
         Returns:
             Configurations (N, nq), whether each converged (N,), the system's Jacobian
@@ -449,10 +452,9 @@ class RobotModel:
         q = np.array(q, dtype=float)
         task_rows = 0 if poses is None else len(self.task_coordinates)
         if self._fast and self._tree.vectorized and len(self._gather[0]) + task_rows == len(free):
-            child, parent, component = self._gather
-            return newton_kernel.newton(
+            return closure_kernels.newton(
                 q, np.zeros((len(q), 0)) if poses is None else np.asarray(poses, dtype=float), free,
-                self._tree.state_arguments, len(self._tree.frames) * 6 * self.model.nv, child, parent, component,
+                self._tree.state_arguments, len(self._tree.frames) * 6 * self.model.nv, *self._gather,
                 self._task_rows, self._angular, tolerance, _ACCEPT_STEP, _LARGEST_STEP, _NEWTON_ITERATIONS)
         count = len(q)
         active = np.ones(count, dtype=bool)
