@@ -1,5 +1,6 @@
-"""The compiled Newton pass of the inverse kinematics against the numpy Newton on Pinocchio's
-kinematics (the path of robots with other joint types): same roots, same verdicts."""
+"""The compiled closure equations against the general path (each loop's own residual and Jacobian,
+the task rows in numpy), and the compiled Newton pass of the inverse kinematics against the numpy
+Newton on Pinocchio's kinematics (the path of robots with other joint types): same roots, same verdicts."""
 
 from __future__ import annotations
 
@@ -21,6 +22,25 @@ def _both_paths(robot: redres.RobotModel, monkeypatch: pytest.MonkeyPatch, solve
         reference = solve()
     robot._cache = None
     return compiled, reference
+
+
+@pytest.mark.parametrize("variant", ["3RRR", "3PRRR"])
+def test_closure_equations_match_the_general_path(variant: str, monkeypatch) -> None:
+    """Off the closed set (random q), with task errors of any size, the angle's a turn off."""
+    robot = load_variant(variant)
+    rng = np.random.default_rng(10)
+    q = robot.q_home + 0.1 * rng.standard_normal((9, robot.model.nq))
+    poses = robot.pose(q) + 0.05 * rng.standard_normal((9, len(robot.task_coordinates)))
+    poses[::2, 2] += 2 * np.pi * rng.choice([-1, 1], 5)
+    states = robot._states(q)
+    residual, matrix = robot._system(states, poses)
+    loops_only = robot._system(states)[0]
+    monkeypatch.setattr(robot, "_fast", False)
+    expected_residual, expected_matrix = robot._system(states, poses)
+    np.testing.assert_allclose(residual, expected_residual, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(matrix, expected_matrix, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(loops_only, residual[:, :len(robot.rows)])
+    assert np.abs(residual[:, -1]).max() < 0.3  # the wrapped angle error
 
 
 @pytest.mark.parametrize("variant", ["PRRR+2RRR", "3PRRR"])
