@@ -142,3 +142,26 @@ def test_unknown_cost_and_bad_weights_are_errors():
             build_cost(robot, {"link_distance": weight})
     with pytest.raises(ConfigError):
         WeightedSum([(-0.1, COSTS.get("stroke_barrier")(robot))])
+
+
+@pytest.mark.parametrize("size", [1, 2, 3, 6])
+def test_h1_eigen_decomposition_matches_lapack(size):
+    """H1's Jacobi eigen-decomposition against LAPACK's, on Gram matrices spanning 12 decades and
+    on matrices with a repeated eigenvalue (where only the eigenspace is determined)."""
+    from redres.costs.jacobian_isotropy import symmetric_eigen
+
+    generator = np.random.default_rng(size)
+    for trial in range(100):
+        if trial % 4 == 0 and size > 1:
+            basis = np.linalg.qr(generator.standard_normal((size, size)))[0]
+            matrix = basis @ np.diag(np.sort(generator.choice([1.0, 2.0], size))) @ basis.T
+        else:
+            factor = generator.standard_normal((size, size)) * 10.0 ** generator.uniform(-6, 6, size)
+            matrix = factor @ factor.T
+        eigenvalues, vectors = np.empty(size), np.empty((size, size))
+        symmetric_eigen(matrix.copy(), eigenvalues, vectors)
+        expected = np.linalg.eigvalsh(matrix)
+        scale = np.abs(expected).max()
+        np.testing.assert_allclose(eigenvalues, expected, rtol=0, atol=1e-14 * scale)
+        np.testing.assert_allclose(vectors.T @ vectors, np.eye(size), atol=1e-14)
+        np.testing.assert_allclose(vectors @ np.diag(eigenvalues) @ vectors.T, matrix, atol=1e-14 * scale)

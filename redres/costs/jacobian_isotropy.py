@@ -11,12 +11,15 @@ the top eigenvector of G and :math:`dG = dJ\,J^T + J\,dJ^T`,
 with the exact dJ/dzeta of :meth:`redres.model.RobotModel.redundancy_derivatives`.
 The eigenvalues of G carry the square of J's condition number: H1 keeps about
 16 - 2 log10(cond J) significant digits (14 on the 3PRRR's pick-and-place).
+Each configuration is one compiled loop, G's eigen-decomposition by Jacobi rotations (numpy's
+batched ``eigh`` costs ~1 us per small matrix, and calling LAPACK from numba per matrix more).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .._compiled import compiled
 from .cost import COSTS, Cost
 from .point import KinematicPoints
 
@@ -33,18 +36,7 @@ class JacobianIsotropy(Cost):
     name = "jacobian_isotropy"
 
     def evaluate(self, points: KinematicPoints) -> tuple[np.ndarray, np.ndarray]:
-        jacobian = points.jacobian
-        eigenvalues, vectors = np.linalg.eigh(jacobian @ np.swapaxes(jacobian, 1, 2))
-        admissible = eigenvalues[:, 0] > 0.0
-        eigenvalues = np.where(admissible[:, None], eigenvalues, 1.0)
-        value = -eigenvalues[:, -1] / np.sqrt(np.prod(eigenvalues, axis=1))
-        top = vectors[:, :, -1]  # u_1, (N, m)
-        inverse = (vectors / eigenvalues[:, None, :]) @ np.swapaxes(vectors, 1, 2)  # G^-1
-        # dH1/dzeta_j = 2 H1 sum_ab dJ_j[a, b] W[a, b], W = u1 (J^T u1)^T / lambda_1 - G^-1 J / 2
-        top_row = (top[:, None, :] @ jacobian)[:, 0]  # (J^T u1)^T, (N, actuators)
-        weights = top[:, :, None] * top_row[:, None, :] / eigenvalues[:, -1, None, None] - 0.5 * inverse @ jacobian
-        gradient = 2.0 * value[:, None] * np.sum(points.jacobian_derivatives * weights[:, None], axis=(2, 3))
-        return np.where(admissible, value, -np.inf), np.where(admissible[:, None], gradient, 0.0)
+        return _isotropy(np.ascontiguousarray(points.jacobian), np.ascontiguousarray(points.jacobian_derivatives))
 
     def kink(self, points: KinematicPoints) -> str:
         """Non-empty where the two largest singular values of J meet (within :data:`KINK_GAP`)."""
@@ -52,3 +44,92 @@ class JacobianIsotropy(Cost):
         if len(singular) < 2 or singular[0] == 0.0 or (singular[0]**2 - singular[1]**2) / singular[0]**2 >= KINK_GAP:
             return ""
         return f"the two largest singular values of J meet ({singular[0]:.6g} and {singular[1]:.6g})"
+
+
+@compiled
+def _isotropy(jacobians: np.ndarray, derivatives: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """H1 (N,) and its gradient (N, Nr) from J (N, m, actuators) and dJ/dzeta (N, Nr, m, actuators);
+    -inf (gradient 0) where J J^T is singular. With W = u1 (J^T u1)^T / lambda_1 - G^-1 J / 2,
+    dH1/dzeta_j = 2 H1 sum_ab dJ_j[a, b] W[a, b]."""
+    count, nr, m, actuators = derivatives.shape
+    values = np.empty(count)
+    gradients = np.zeros((count, nr))
+    weights = np.empty((m, actuators))
+    gram, vectors, eigenvalues = np.empty((m, m)), np.empty((m, m)), np.empty(m)
+    for k in range(count):
+        jacobian = jacobians[k]
+        for a in range(m):
+            for b in range(m):
+                total = 0.0
+                for c in range(actuators):
+                    total += jacobian[a, c] * jacobian[b, c]
+                gram[a, b] = total
+        symmetric_eigen(gram, eigenvalues, vectors)
+        if not eigenvalues[0] > 0.0:
+            values[k] = -np.inf
+            continue
+        value = -eigenvalues[m - 1] / np.sqrt(np.prod(eigenvalues))
+        values[k] = value
+        for a in range(m):
+            for b in range(actuators):
+                top, inverse = 0.0, 0.0  # (u1 (J^T u1)^T)[a, b] and (G^-1 J)[a, b]
+                for e in range(m):
+                    top += vectors[e, m - 1] * jacobian[e, b]
+                    projection = 0.0
+                    for f in range(m):
+                        projection += vectors[f, e] * jacobian[f, b]
+                    inverse += vectors[a, e] * projection / eigenvalues[e]
+                weights[a, b] = vectors[a, m - 1] * top / eigenvalues[m - 1] - 0.5 * inverse
+        for j in range(nr):
+            total = 0.0
+            for a in range(m):
+                for b in range(actuators):
+                    total += derivatives[k, j, a, b] * weights[a, b]
+            gradients[k, j] = 2.0 * value * total
+    return values, gradients
+
+
+@compiled
+def symmetric_eigen(matrix: np.ndarray, eigenvalues: np.ndarray, vectors: np.ndarray) -> None:
+    """Eigenvalues (ascending) and orthonormal eigenvectors (columns) of a small symmetric matrix,
+    by cyclic Jacobi rotations (``matrix`` is overwritten). Jacobi is accurate to rounding relative
+    to each eigenvalue's size, and for the 3 x 3 of a planar task takes 4-6 sweeps."""
+    m = matrix.shape[0]
+    vectors[:] = 0.0
+    for i in range(m):
+        vectors[i, i] = 1.0
+    for _ in range(60):
+        rotated = False
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                off = matrix[p, q]
+                if abs(off) <= 1e-18 * np.sqrt(abs(matrix[p, p] * matrix[q, q])) or off == 0.0:
+                    matrix[p, q] = matrix[q, p] = 0.0
+                    continue
+                rotated = True
+                theta = (matrix[q, q] - matrix[p, p]) / (2.0 * off)
+                tangent = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                cosine = 1.0 / np.sqrt(tangent * tangent + 1.0)
+                sine = tangent * cosine
+                for k in range(m):  # columns p, q, then rows p, q, then the eigenvectors' columns
+                    kp, kq = matrix[k, p], matrix[k, q]
+                    matrix[k, p], matrix[k, q] = cosine * kp - sine * kq, sine * kp + cosine * kq
+                for k in range(m):
+                    pk, qk = matrix[p, k], matrix[q, k]
+                    matrix[p, k], matrix[q, k] = cosine * pk - sine * qk, sine * pk + cosine * qk
+                for k in range(m):
+                    kp, kq = vectors[k, p], vectors[k, q]
+                    vectors[k, p], vectors[k, q] = cosine * kp - sine * kq, sine * kp + cosine * kq
+        if not rotated:
+            break
+    for i in range(m):
+        eigenvalues[i] = matrix[i, i]
+    for i in range(m):  # sort ascending, the vectors along
+        smallest = i
+        for j in range(i + 1, m):
+            if eigenvalues[j] < eigenvalues[smallest]:
+                smallest = j
+        if smallest != i:
+            eigenvalues[i], eigenvalues[smallest] = eigenvalues[smallest], eigenvalues[i]
+            for k in range(m):
+                vectors[k, i], vectors[k, smallest] = vectors[k, smallest], vectors[k, i]
