@@ -133,6 +133,41 @@ def test_user_cost_registers_by_name_and_is_used():
     np.testing.assert_allclose(gradient, [-0.4, 0.0, 0.4])
 
 
+def test_frame_positions_of_a_user_cost():
+    """A user's H2 in numpy from ``points.frame_positions``: its gradient against finite differences
+    of the inverse kinematics, and both against the compiled H2."""
+    robot = load_variant("3PRRR")
+    frames = [f for pair in robot.description.distances for f in (pair.frame_a, pair.frame_b)]
+    references = np.array([pair.reference for pair in robot.description.distances])
+
+    class NumpyLinkDistance(Cost):
+        name = "test_numpy_link_distance"
+
+        def evaluate(self, points):
+            positions, derivatives = points.frame_positions(frames)
+            offsets, d_offsets = positions[:, 1::2] - positions[:, 0::2], derivatives[:, 1::2] - derivatives[:, 0::2]
+            distances = np.linalg.norm(offsets, axis=2)
+            rates = np.einsum("npr,nprj->npj", offsets / distances[:, :, None], d_offsets)
+            deviations = references - distances
+            return -np.sum(deviations**2, axis=1), 2.0 * np.einsum("np,npj->nj", deviations, rates)
+
+    user, compiled = NumpyLinkDistance(robot), COSTS.get("link_distance")(robot)
+    step = 1e-6
+    for pose, zeta, q in _cases(robot, 4, seed=12):
+        value, gradient = _at(user, robot, q)
+        numeric = np.empty_like(gradient)
+        for j in range(len(zeta)):
+            offset = np.zeros(len(zeta))
+            offset[j] = step
+            plus = _at(user, robot, robot.inverse_kinematics(pose, zeta + offset, q_guess=q))[0]
+            minus = _at(user, robot, robot.inverse_kinematics(pose, zeta - offset, q_guess=q))[0]
+            numeric[j] = (plus - minus) / (2 * step)
+        np.testing.assert_allclose(gradient, numeric, atol=1e-6 * max(1.0, np.abs(numeric).max()), rtol=1e-6)
+        expected_value, expected_gradient = _at(compiled, robot, q)
+        assert value == pytest.approx(expected_value, rel=1e-12, abs=1e-15)
+        np.testing.assert_allclose(gradient, expected_gradient, rtol=1e-10, atol=1e-14)
+
+
 def test_unknown_cost_and_bad_weights_are_errors():
     robot = load_variant("3PRRR")
     with pytest.raises(CostNotFound, match="no cost named 'h4'.*jacobian_isotropy"):

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._compiled import compiled
 from ..exceptions import ConfigError
 from ..model.robot_model import RobotModel
 from .cost import COSTS, Cost
@@ -35,10 +36,34 @@ class LinkDistance(Cost):
         self.references = np.array([pair.reference for pair in pairs])
 
     def evaluate(self, points: KinematicPoints) -> tuple[np.ndarray, np.ndarray]:
-        positions, derivatives = points.frame_positions(self.frames)
-        offsets = positions[:, 1::2] - positions[:, 0::2]
-        d_offsets = derivatives[:, 1::2] - derivatives[:, 0::2]
-        distances = np.linalg.norm(offsets, axis=2)
-        deviations = self.references - distances
-        d_distances = ((offsets / distances[:, :, None])[:, :, None, :] @ d_offsets)[:, :, 0]  # (N, pairs, Nr)
-        return -np.sum(deviations**2, axis=1), 2.0 * (deviations[:, None, :] @ d_distances)[:, 0]
+        positions, jacobians = self.robot.frame_positions(points.q, self.frames)
+        return _distance_deviations(positions, jacobians, np.ascontiguousarray(points.tangents), self.references)
+
+
+@compiled
+def _distance_deviations(positions: np.ndarray, jacobians: np.ndarray, tangents: np.ndarray,
+                         references: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """H2 (N,) and its gradient (N, Nr) from the pairs' frame positions (N, 2 P, 3) [m], their
+    Jacobians (N, 2 P, 3, nv) and dq/dzeta (N, nv, Nr): d(l - |r|)/dzeta_j = -(r / |r|) . dr/dzeta_j
+    with dr/dzeta_j = (J_b - J_a) dq/dzeta_j."""
+    count, nv, nr = tangents.shape
+    values = np.zeros(count)
+    gradients = np.zeros((count, nr))
+    offset, direction = np.empty(3), np.empty(3)
+    for k in range(count):
+        for pair in range(references.shape[0]):
+            a, b = 2 * pair, 2 * pair + 1
+            for r in range(3):
+                offset[r] = positions[k, b, r] - positions[k, a, r]
+            distance = np.sqrt(offset[0] ** 2 + offset[1] ** 2 + offset[2] ** 2)
+            deviation = references[pair] - distance
+            values[k] -= deviation ** 2
+            for j in range(nr):
+                rate = 0.0  # d|r|/dzeta_j
+                for r in range(3):
+                    change = 0.0
+                    for v in range(nv):
+                        change += (jacobians[k, b, r, v] - jacobians[k, a, r, v]) * tangents[k, v, j]
+                    rate += offset[r] / distance * change
+                gradients[k, j] += 2.0 * deviation * rate
+    return values, gradients
