@@ -224,6 +224,7 @@ BANDED_CASES = {  # weights, limits, the family that must be active at the optim
     "acceleration": (Weights(), Limits(jerk=40.0, acceleration=1.2), "acceleration"),
     "velocity": (Weights(), Limits(jerk=30.0, velocity=0.2), "velocity"),
     "position": (Weights(), Limits(jerk=30.0, position=(-0.045, 0.035)), "position"),
+    "position-loose": (Weights(), Limits(jerk=30.0, position=(-0.2, 0.2)), "jerk"),  # solved without them
     "all-soft": (Weights(cfa=1e4), Limits(jerk=30.0, acceleration=1.5, velocity=0.25,
                                           position=(-0.045, 0.035)), "all"),
     "a(n)-free": (Weights(cfa=0.0), Limits(jerk=60.0), "jerk"),  # J does not see u_{n-1}

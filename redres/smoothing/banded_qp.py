@@ -157,8 +157,9 @@ class _Data:
     scale: Matrix
 
 
-def _data(problem: SmoothingProblem, cols: np.ndarray) -> _Data:
-    """Build the row layout of the QP of the actuators ``cols``."""
+def _data(problem: SmoothingProblem, cols: np.ndarray, positions: bool = True) -> _Data:
+    """Build the row layout of the QP of the actuators ``cols`` (without ``positions``, their
+    position limits left out)."""
     n, h, nr = problem.n, problem.dt, cols.size
     z0 = problem.reference[0, cols]
     dev = (problem.reference[:, cols] - z0).T  # (Nr, n+1)
@@ -187,8 +188,9 @@ def _data(problem: SmoothingProblem, cols: np.ndarray) -> _Data:
     for f, bound in enumerate((problem.jerk, problem.acceleration, problem.velocity)):
         upper[f][:, r + f <= n] = bound[cols, None]
     lower = -upper
-    upper[3][:, tracked] = (problem.position_upper[cols] - z0)[:, None]
-    lower[3][:, tracked] = (problem.position_lower[cols] - z0)[:, None]
+    if positions:
+        upper[3][:, tracked] = (problem.position_upper[cols] - z0)[:, None]
+        lower[3][:, tracked] = (problem.position_lower[cols] - z0)[:, None]
     upper[1, hard, n - 1] = np.inf  # a(n) = 0 is the pinned w, not a limit
     lower[1, hard, n - 1] = -np.inf
     limited = [f for f in range(4) if np.isfinite(lower[f]).any() or np.isfinite(upper[f]).any()]
@@ -552,6 +554,11 @@ def solve_banded_qp(problem: SmoothingProblem, tolerance: float = 1e-9,
         max_iterations: Bound on interior-point iterations.
         max_polish: Bound on full-state KKT solves of the polish.
 
+    The position limits are left out first: where the optimum without them holds them, it is
+    the optimum with them (the problem is convex), and it costs a quarter less to find. The
+    redundancy references come from a barrier that keeps the joints inside their strokes, so
+    position limits rarely bind; where they do, the problem is solved again with them.
+
     Returns:
         The solution; its trajectory is re-integrated from the jerks.
 
@@ -559,10 +566,23 @@ def solve_banded_qp(problem: SmoothingProblem, tolerance: float = 1e-9,
         QPSubproblemFailed: A factorisation failed or a phase did not converge (the message
             names the actuator and the iteration or stage).
     """
+    relaxed = _solve(problem, tolerance, max_iterations, max_polish, positions=False)
+    lower, upper = problem.position_lower, problem.position_upper
+    slack = tolerance * np.maximum(np.where(np.isfinite(lower), np.abs(lower), 0.0),
+                                   np.where(np.isfinite(upper), np.abs(upper), 0.0))
+    position = relaxed.trajectory.position
+    if np.all((position >= lower - slack) & (position <= upper + slack)):
+        return relaxed
+    return _solve(problem, tolerance, max_iterations, max_polish, positions=True)
+
+
+def _solve(problem: SmoothingProblem, tolerance: float, max_iterations: int, max_polish: int,
+           positions: bool) -> BandedQPSolution:
+    """:func:`solve_banded_qp`, with or without the position limits."""
     n, nr = problem.n, problem.nr
     jerk = np.zeros((n, nr))
     active = {f: np.zeros((n, nr), dtype=np.int8) for f in FAMILIES}
-    data = _data(problem, np.arange(nr))
+    data = _data(problem, np.arange(nr), positions)
     # Zero jerk is the only plan under a zero-width limit (it rests on it), and optimal for a
     # reference at rest.
     pinching = data.upper - data.lower <= 0
@@ -573,7 +593,7 @@ def solve_banded_qp(problem: SmoothingProblem, tolerance: float = 1e-9,
     iterations = solves = 0
     unpolished = ""
     if cols.size:
-        data = data if cols.size == nr else _data(problem, cols)
+        data = data if cols.size == nr else _data(problem, cols, positions)
         guess, strength, iterations, interior = _interior_point(data, tolerance, max_iterations)
         try:
             u, certified, solves = _polish(data, guess, strength, tolerance, max_polish)
