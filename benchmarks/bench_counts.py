@@ -3,9 +3,11 @@
 Run: python benchmarks/bench_counts.py [--variants 3PRRR ...]. On the bundled pick-and-place
 of each variant, plans once (after a warm-up plan) and prints: evaluations of H by the
 gradient projection (inverse kinematics, J, dJ/dzeta and H in one batched call each) with the
-configurations they covered, its finite-difference Hessian refreshes, the batched
-forward-kinematics and Jacobian-variation calls of the whole plan with their configurations
-(times directions), the smoothing's iterations, and the minor page faults of the process
+configurations they covered, its finite-difference Hessian refreshes, the inverse kinematics'
+batched Newton solves of the whole plan with their configurations, the batched
+forward-kinematics calls outside them (the compiled Newton pass evaluates its frames itself)
+and the Jacobian-variation calls, with their configurations (times directions), the
+smoothing's iterations, and the minor page faults of the process
 (with the allocator set as ``redres plan`` sets it). Timings on a shared machine move by
 1.5x from minute to minute; these counts change only when the code does. Asserts nothing.
 """
@@ -20,6 +22,7 @@ from collections import Counter
 
 import redres
 from redres.allocator import keep_freed_memory
+from redres.model.robot_model import RobotModel
 from redres.model.tree_kinematics import TreeKinematics
 from redres.planning import plan
 
@@ -48,10 +51,12 @@ def main() -> None:
     counts: Counter = Counter()
     _counted(flow, "solve", counts, lambda self, zeta, *a, with_hessians=False, **k: len(zeta))
     _counted(flow, "hessians", counts, lambda self, q, gradients: len(q))
+    _counted(RobotModel, "_newton", counts, lambda self, q, *args, **kwargs: len(q))
     _counted(TreeKinematics, "evaluate", counts, lambda self, q: len(q))
     _counted(TreeKinematics, "jacobian_variation", counts,
              lambda self, states, velocity, rows=None: velocity.shape[0] * velocity.shape[1])
-    print(f"{'variant':<11} {'H evaluations':>14} {'configurations':>15} {'Hessians':>9} {'FK calls':>9} "
+    print(f"{'variant':<11} {'H evaluations':>14} {'configurations':>15} {'Hessians':>9} {'IK solves':>10} "
+          f"{'IK configs':>11} {'FK calls':>9} "
           f"{'FK configs':>11} {'variations':>11} {'var. configs':>13} {'knots':>6} {'smoothing it.':>14} "
           f"{'page faults':>12}")
     for variant in args.variants:
@@ -63,7 +68,7 @@ def main() -> None:
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
         reference = result.meta["gradient_projection"] or {}
         print(f"{variant:<11} {counts['solve']:>14} {counts['solve size']:>15} {counts['hessians']:>9} "
-              f"{counts['evaluate']:>9} {counts['evaluate size']:>11} {counts['jacobian_variation']:>11} "
+              f"{counts['_newton']:>10} {counts['_newton size']:>11} {counts['evaluate']:>9} {counts['evaluate size']:>11} {counts['jacobian_variation']:>11} "
               f"{counts['jacobian_variation size']:>13} {reference.get('knots', '-'):>6} "
               f"{result.meta['smoothing'].get('iterations') or '-':>14} {faults:>12}")
 
