@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from redres._compiled import compiled
-from redres.model.map_kernels import _solve_in_place
+from redres.model.map_kernels import solve_in_place
 from redres.model.tree_kernels import frame_states
 
 
@@ -133,7 +133,7 @@ def newton(q: np.ndarray, poses: np.ndarray, free: np.ndarray, tree: tuple, jaco
                 step[r, 0] = -residual[r]
                 for c in range(size):
                     work[r, c] = matrices[n, r, c]
-            if not _solve_in_place(work, step):
+            if not solve_in_place(work, step):
                 continue  # singular: failed
             largest = _largest(step[:, 0])
             if not largest <= largest_step:  # also NaN

@@ -17,7 +17,7 @@ from redres._compiled import compiled
 
 
 @compiled
-def _solve_in_place(work: np.ndarray, right: np.ndarray) -> bool:
+def solve_in_place(work: np.ndarray, right: np.ndarray) -> bool:
     """Gauss-Jordan elimination with partial pivoting: ``work`` (n, n) becomes I and ``right``
     (n, r) becomes work^-1 right; False (both then partly reduced) if work is singular."""
     n = work.shape[0]
@@ -54,7 +54,7 @@ def _invert(matrix: np.ndarray, out: np.ndarray) -> bool:
     out[:] = 0.0
     for i in range(matrix.shape[0]):
         out[i, i] = 1.0
-    return _solve_in_place(matrix.copy(), out)
+    return solve_in_place(matrix.copy(), out)
 
 
 @compiled
@@ -90,7 +90,7 @@ def newton_steps(matrices: np.ndarray, residuals: np.ndarray) -> np.ndarray:
         work[:] = matrices[k]
         step = steps[k].reshape((n, 1))  # a view
         step[:, 0] = -residuals[k]
-        if not _solve_in_place(work, step):
+        if not solve_in_place(work, step):
             steps[k] = np.inf
     return steps
 

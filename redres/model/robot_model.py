@@ -35,7 +35,7 @@ from scipy.sparse.csgraph import connected_components, maximum_bipartite_matchin
 
 from ..exceptions import (ClosureNotSatisfied, DescriptionError, FrameNotFound, JointNotFound, MobilityMismatch,
                           PoseUnreachable, WorkingModeChanged)
-from . import map_kernels, closure_kernels
+from . import closure_kernels, map_kernels
 from .closure import LoopConstraint
 from .description import RobotDescription
 from .tree_kinematics import FrameStates, TreeKinematics

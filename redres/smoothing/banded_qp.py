@@ -547,17 +547,17 @@ def solve_banded_qp(problem: SmoothingProblem, tolerance: float = 1e-9,
     """Minimise J under all limits (jerk, acceleration, velocity, position) and a hard
     a(n) = 0, exactly, in O(n) per actuator.
 
+    The position limits are left out first: where the optimum without them holds them, it is
+    the optimum with them (the problem is convex), found with a family of rows fewer. The
+    redundancy references come from a barrier that keeps the joints inside their strokes, so
+    position limits rarely bind; where they do, the problem is solved again with them.
+
     Args:
         problem: The smoothing problem.
         tolerance: Relative duality gap and residuals that end the interior point; relative
             tolerance on the limits in the KKT certificate of the polish.
         max_iterations: Bound on interior-point iterations.
         max_polish: Bound on full-state KKT solves of the polish.
-
-    The position limits are left out first: where the optimum without them holds them, it is
-    the optimum with them (the problem is convex), and it costs a quarter less to find. The
-    redundancy references come from a barrier that keeps the joints inside their strokes, so
-    position limits rarely bind; where they do, the problem is solved again with them.
 
     Returns:
         The solution; its trajectory is re-integrated from the jerks.
