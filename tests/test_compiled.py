@@ -48,3 +48,30 @@ def test_plan_timing_leaves_numba_compiling_apart() -> None:
     assert first_compiling > 1.0  # the map kernels and the Cholesky (the tree kernels compiled at the load)
     assert second_compiling == 0.0
     assert first_stages < 3.0 * second_stages + 0.5, (first_stages, second_stages)
+
+
+SPECIALISATION_PROBE = """
+import json
+import redres
+from redres.model import closure_kernels, map_kernels, tree_kernels
+from redres.smoothing import band_kernels
+from redres.costs import jacobian_isotropy, link_distance
+for variant in ("3RRR", "PRRR+2RRR", "2PRRR+RRR", "3PRRR"):
+    redres.plan(redres.load("3prrr", variant=variant))
+kernels = {f"{module.__name__}.{name}": len(getattr(module, name).signatures)
+           for module in (closure_kernels, map_kernels, tree_kernels, band_kernels, jacobian_isotropy, link_distance)
+           for name in dir(module) if hasattr(getattr(module, name), "signatures")}
+print(json.dumps(kernels))
+"""
+
+
+def test_each_kernel_is_compiled_once_for_every_plan() -> None:
+    """Planning every bundled variant calls each kernel with one set of argument types, so the first
+    plan after installing compiles all that later plans need (a non-contiguous or Fortran-ordered
+    argument would compile the kernel again, at a later plan)."""
+    result = subprocess.run([sys.executable, "-c", SPECIALISATION_PROBE], capture_output=True, text=True,
+                            timeout=600)
+    assert result.returncode == 0, result.stderr
+    kernels = json.loads(result.stdout.strip().splitlines()[-1])
+    assert kernels["redres.model.closure_kernels.newton"] >= 1  # the probe sees the kernels
+    assert {name: count for name, count in kernels.items() if count > 1} == {}

@@ -415,7 +415,8 @@ class RobotModel:
         """
         if self._fast:
             return closure_kernels.systems(states.positions, states.rotations, states.jacobians,
-                                           np.zeros((len(states.positions), 0)) if poses is None else poses,
+                                           np.zeros((len(states.positions), 0)) if poses is None
+                                           else np.ascontiguousarray(poses, float),
                                            *self._gather, self._task_rows, self._angular)
         residual, loops = self._loop_terms(states)
         values, task = self._task_terms(states)
@@ -452,10 +453,11 @@ class RobotModel:
         q = np.array(q, dtype=float)
         task_rows = 0 if poses is None else len(self.task_coordinates)
         if self._fast and self._tree.vectorized and len(self._gather[0]) + task_rows == len(free):
+            targets = np.zeros((len(q), 0)) if poses is None else np.ascontiguousarray(poses, float)
             return closure_kernels.newton(
-                q, np.zeros((len(q), 0)) if poses is None else np.asarray(poses, dtype=float), free,
-                self._tree.state_arguments, len(self._tree.frames) * 6 * self.model.nv, *self._gather,
-                self._task_rows, self._angular, tolerance, _ACCEPT_STEP, _LARGEST_STEP, _NEWTON_ITERATIONS)
+                np.ascontiguousarray(q), targets, free, self._tree.state_arguments,
+                len(self._tree.frames) * 6 * self.model.nv, *self._gather, self._task_rows, self._angular, tolerance,
+                _ACCEPT_STEP, _LARGEST_STEP, _NEWTON_ITERATIONS)
         count = len(q)
         active = np.ones(count, dtype=bool)
         converged = np.zeros(count, dtype=bool)

@@ -258,7 +258,7 @@ class _Condensed:
         for m in range(1, 4):  # entries whose row would precede the actuator's first unknown
             band[3 - m, :, :m] = 0.0
         band[3][self.pinned] += 1.0
-        return band.reshape(4, self.nr * n)
+        return np.ascontiguousarray(band.reshape(4, self.nr * n))
 
 
 def _interior_point(data: _Data, tolerance: float, max_iterations: int
