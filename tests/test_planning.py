@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 import subprocess
 import sys
 import zipfile
@@ -112,6 +113,17 @@ def test_plan_file_errors(tmp_path):
         _plan("3RRR").save(tmp_path / "no" / "plan.npz")
 
 
+def test_save_into_a_folder_that_cannot_be_written(tmp_path, monkeypatch):
+    def refused(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    result = _plan("3RRR")
+    monkeypatch.setattr(os, "open", refused)  # as root, a read-only folder would still be written
+    with pytest.raises(PlanFileError, match=r"cannot write in folder .*Permission denied"):
+        result.save(tmp_path / "plan.npz")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_failed_save_leaves_nothing_behind(tmp_path, monkeypatch):
     result = _plan("3RRR")
     target = tmp_path / "plan.npz"
@@ -125,6 +137,16 @@ def test_failed_save_leaves_nothing_behind(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="disk full"):
         result.save(target)
     assert target.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["plan.npz"]
+
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600)])
+def test_saved_plan_has_the_permissions_of_a_new_file(tmp_path, umask, mode):
+    previous = os.umask(umask)
+    try:
+        path = _plan("3RRR").save(tmp_path / "plan.npz")
+    finally:
+        os.umask(previous)
+    assert stat.S_IMODE(path.stat().st_mode) == mode
 
 
 @pytest.mark.parametrize("variant, far", [("3RRR", -0.3), ("3PRRR", -0.6)])

@@ -1,14 +1,15 @@
 """Plans as self-describing files: an ``.npz`` of arrays plus a JSON ``meta`` string.
 
 A plan is written atomically (a temporary file in the same folder, flushed, then
-renamed), so a reader never sees half a plan.
+renamed), so a reader never sees half a plan; the file gets the permissions of any new
+file (0666 less the umask).
 """
 
 from __future__ import annotations
 
 import json
 import os
-import tempfile
+import secrets
 import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -67,7 +68,10 @@ class Plan:
         arrays["actuated_names"] = np.array(self.actuated_names, dtype=str)
         meta = dict(self.meta, format=FORMAT, format_version=FORMAT_VERSION)
         arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
-        descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            descriptor, temporary = _new_file_beside(path)
+        except OSError as error:
+            raise PlanFileError(f"{path}: cannot write in folder {path.parent}: {error.strerror}") from None
         try:
             with os.fdopen(descriptor, "wb") as stream:
                 np.savez(stream, **arrays)
@@ -110,3 +114,14 @@ class Plan:
         values["actuated_names"] = [str(n) for n in contents["actuated_names"]]
         values["meta"] = meta
         return cls(**values)
+
+
+def _new_file_beside(path: Path) -> tuple[int, Path]:
+    """A new, uniquely named file in ``path``'s folder, opened for writing, with the permissions
+    of a new file (0666 less the umask; tempfile's files are private to their owner)."""
+    while True:  # a name taken already (48 random bits): draw another
+        candidate = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            return os.open(candidate, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), candidate
+        except FileExistsError:
+            continue
