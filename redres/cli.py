@@ -54,9 +54,10 @@ def _inspect_data(robot) -> dict:
         joint = robot.model.joints[robot.model.getJointId(name)]
         kind = ("actuated" if name in robot.actuated_names else
                 "task" if name in robot.task_joint_names else "passive")
+        bounded = joint.nq == joint.nv  # a 'continuous' joint (cos, sin) has no position limits
         joints.append({"name": name, "role": kind, "redundant": name in robot.redundant_names,
-                       "type": joint.shortname(), "lower": float(lower[joint.idx_q]),
-                       "upper": float(upper[joint.idx_q]),
+                       "type": joint.shortname(), "lower": float(lower[joint.idx_q]) if bounded else None,
+                       "upper": float(upper[joint.idx_q]) if bounded else None,
                        "velocity": float(robot.velocity_limit[joint.idx_v])})
     for name in robot.locked_names:
         joints.append({"name": name, "role": "locked", "redundant": False, "type": "fixed",
@@ -93,8 +94,9 @@ def _print_inspect(data: dict) -> None:
     print(f"  {'joint':<12} {'role':<9} {'type':<10} {'lower':>10} {'upper':>10} {'velocity':>10}")
     for joint in data["joints"]:
         role = joint["role"] + ("*" if joint["redundant"] else "")
-        limits = ("" if joint["lower"] is None else
-                  f"{joint['lower']:>10.4g} {joint['upper']:>10.4g} {joint['velocity']:>10.4g}")
+        position = ("" if joint["velocity"] is None else f"{'-':>10} {'-':>10}" if joint["lower"] is None else
+                    f"{joint['lower']:>10.4g} {joint['upper']:>10.4g}")
+        limits = "" if joint["velocity"] is None else f"{position} {joint['velocity']:>10.4g}"
         print(f"  {joint['name']:<12} {role:<9} {joint['type']:<10} {limits}")
     print("  (* redundant: the redundancy parameters; SI units: m, rad, m/s, rad/s)")
 

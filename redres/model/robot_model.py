@@ -156,13 +156,21 @@ class RobotModel:
 
     # ----------------------------------------------------------------- loading
 
-    def _joint(self, name: str, element: str) -> int:
+    def _joint(self, name: str, element: str, actuated: bool = True) -> int:
+        """The id of joint ``name``: a 1-DOF revolute or prismatic joint if ``actuated``, else any
+        joint of one velocity (a 'continuous' one too)."""
         if not self.model.existJointName(name):
             raise JointNotFound(
                 f"joint {name!r} does not exist; joints are: {', '.join(self.joint_names)}",
                 file=self._source, element=element)
         joint_id = self.model.getJointId(name)
         joint = self.model.joints[joint_id]
+        if not actuated and joint.nv == 1:
+            return joint_id
+        if not actuated:
+            raise DescriptionError(f"joint {name!r} has {joint.nv} velocities; a home value is given for a "
+                                   "joint of one (revolute, prismatic or continuous)", file=self._source,
+                                   element=element)
         if joint.nq != 1 or joint.nv != 1:
             raise DescriptionError(
                 f"joint {name!r} has nq={joint.nq}, nv={joint.nv}; actuated and redundant joints must be "
@@ -215,10 +223,10 @@ class RobotModel:
         self._angular = np.array([c == "rz" for c in self.task_coordinates])
 
     def _assemble_home(self, description: RobotDescription) -> np.ndarray:
-        q = pin.neutral(self.model)
+        displacement = np.zeros(self.model.nv)  # from the neutral configuration, along each joint's velocity
         for name, value in description.home.items():
-            joint_id = self._joint(name, "<redres><home>")
-            q[self.model.joints[joint_id].idx_q] = value
+            displacement[self.model.joints[self._joint(name, "<redres><home>", actuated=False)].idx_v] = value
+        q = pin.integrate(self.model, pin.neutral(self.model), displacement)
         try:
             return self._close(q, np.setdiff1d(np.arange(self.model.nv), self.actuated_v))[0]
         except ClosureNotSatisfied as error:
@@ -431,7 +439,7 @@ class RobotModel:
         """q (+) velocity for configurations (N, nq) and tangents (N, nv)."""
         if self.model.nq == self.model.nv:  # all joints 1-DOF: the configuration space is a vector space
             return q + velocity
-        return np.array([pin.integrate(self.model, a, b) for a, b in zip(q, velocity)])
+        return np.array([pin.integrate(self.model, a, b) for a, b in zip(q, velocity)]).reshape(np.shape(q))
 
     def _newton(self, q: np.ndarray, free: np.ndarray, poses: np.ndarray | None,
                 tolerance: float = _NEWTON_TOLERANCE) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
