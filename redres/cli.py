@@ -94,9 +94,11 @@ def _print_inspect(data: dict) -> None:
     print(f"  {'joint':<12} {'role':<9} {'type':<10} {'lower':>10} {'upper':>10} {'velocity':>10}")
     for joint in data["joints"]:
         role = joint["role"] + ("*" if joint["redundant"] else "")
-        position = ("" if joint["velocity"] is None else f"{'-':>10} {'-':>10}" if joint["lower"] is None else
-                    f"{joint['lower']:>10.4g} {joint['upper']:>10.4g}")
-        limits = "" if joint["velocity"] is None else f"{position} {joint['velocity']:>10.4g}"
+        limits = ""  # a locked joint: none
+        if joint["velocity"] is not None:  # position limits, none for a continuous joint, then velocity
+            position = (f"{'-':>10} {'-':>10}" if joint["lower"] is None else
+                        f"{joint['lower']:>10.4g} {joint['upper']:>10.4g}")
+            limits = f"{position} {joint['velocity']:>10.4g}"
         print(f"  {joint['name']:<12} {role:<9} {joint['type']:<10} {limits}")
     print("  (* redundant: the redundancy parameters; SI units: m, rad, m/s, rad/s)")
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import redres
-from redres.cli import _inspect_data
+from redres.cli import _inspect_data, _print_inspect
 from redres.model.description import expand_xacro
 from redres.model.loading import bundled_robots
 from redres.planning import default_config
@@ -29,7 +29,7 @@ def continuous(tmp_path_factory) -> redres.RobotModel:
     return redres.load(path)
 
 
-def test_loads_with_angles_for_its_home(continuous) -> None:
+def test_loads_with_angles_for_its_home(continuous, capsys) -> None:
     bounded = load_variant("3PRRR")
     assert continuous.model.nq == bounded.model.nq + 3 and continuous.model.nv == bounded.model.nv
     assert not continuous._tree.vectorized  # Pinocchio's kinematics: RUBZ is not a native joint
@@ -38,6 +38,9 @@ def test_loads_with_angles_for_its_home(continuous) -> None:
     assert continuous.home_mode == bounded.home_mode
     elbow = next(j for j in _inspect_data(continuous)["joints"] if j["name"] == "beta_1")
     assert elbow["type"] == "JointModelRUBZ" and elbow["lower"] is None and elbow["upper"] is None
+    _print_inspect(_inspect_data(continuous))
+    line = next(line for line in capsys.readouterr().out.splitlines() if line.split()[0] == "beta_1")
+    assert line.split()[3:] == ["-", "-", f"{elbow['velocity']:.4g}"]
 
 
 def test_plans_what_the_bounded_mechanism_plans(continuous) -> None:

@@ -54,7 +54,7 @@ def _isotropy(jacobians: np.ndarray, derivatives: np.ndarray) -> tuple[np.ndarra
     count, nr, m, actuators = derivatives.shape
     values = np.empty(count)
     gradients = np.zeros((count, nr))
-    weights = np.empty((m, actuators))
+    weights, projected = np.empty((m, actuators)), np.empty((m, actuators))  # W and U^T J
     gram, vectors, eigenvalues = np.empty((m, m)), np.empty((m, m)), np.empty(m)
     for k in range(count):
         jacobian = jacobians[k]
@@ -70,16 +70,19 @@ def _isotropy(jacobians: np.ndarray, derivatives: np.ndarray) -> tuple[np.ndarra
             continue
         value = -eigenvalues[m - 1] / np.sqrt(np.prod(eigenvalues))
         values[k] = value
+        for e in range(m):
+            for b in range(actuators):
+                total = 0.0
+                for f in range(m):
+                    total += vectors[f, e] * jacobian[f, b]
+                projected[e, b] = total
         for a in range(m):
             for b in range(actuators):
-                top, inverse = 0.0, 0.0  # (u1 (J^T u1)^T)[a, b] and (G^-1 J)[a, b]
+                inverse = 0.0  # (G^-1 J)[a, b] = sum_e U[a, e] (U^T J)[e, b] / lambda_e
                 for e in range(m):
-                    top += vectors[e, m - 1] * jacobian[e, b]
-                    projection = 0.0
-                    for f in range(m):
-                        projection += vectors[f, e] * jacobian[f, b]
-                    inverse += vectors[a, e] * projection / eigenvalues[e]
-                weights[a, b] = vectors[a, m - 1] * top / eigenvalues[m - 1] - 0.5 * inverse
+                    inverse += vectors[a, e] * projected[e, b] / eigenvalues[e]
+                # u1 (J^T u1)^T, with (J^T u1)[b] = (U^T J)[m - 1, b]
+                weights[a, b] = vectors[a, m - 1] * projected[m - 1, b] / eigenvalues[m - 1] - 0.5 * inverse
         for j in range(nr):
             total = 0.0
             for a in range(m):

@@ -49,7 +49,7 @@ def _distance_deviations(positions: np.ndarray, jacobians: np.ndarray, tangents:
     count, nv, nr = tangents.shape
     values = np.zeros(count)
     gradients = np.zeros((count, nr))
-    offset, direction = np.empty(3), np.empty(3)
+    offset, along = np.empty(3), np.empty(nv)  # r, and d|r|/dq = (r / |r|)^T (J_b - J_a)
     for k in range(count):
         for pair in range(references.shape[0]):
             a, b = 2 * pair, 2 * pair + 1
@@ -58,12 +58,13 @@ def _distance_deviations(positions: np.ndarray, jacobians: np.ndarray, tangents:
             distance = np.sqrt(offset[0] ** 2 + offset[1] ** 2 + offset[2] ** 2)
             deviation = references[pair] - distance
             values[k] -= deviation ** 2
+            for v in range(nv):
+                along[v] = 0.0
+                for r in range(3):
+                    along[v] += offset[r] / distance * (jacobians[k, b, r, v] - jacobians[k, a, r, v])
             for j in range(nr):
                 rate = 0.0  # d|r|/dzeta_j
-                for r in range(3):
-                    change = 0.0
-                    for v in range(nv):
-                        change += (jacobians[k, b, r, v] - jacobians[k, a, r, v]) * tangents[k, v, j]
-                    rate += offset[r] / distance * change
+                for v in range(nv):
+                    rate += along[v] * tangents[k, v, j]
                 gradients[k, j] += 2.0 * deviation * rate
     return values, gradients
