@@ -1,17 +1,19 @@
 """A PKM whose passive elbows are URDF 'continuous' joints (Pinocchio's RUBZ, q = (cos, sin), one
-velocity): it loads, its home takes angles, and it plans the same actuator inputs as the same
-mechanism with bounded revolute elbows, through Pinocchio's kinematics instead of the compiled ones."""
+velocity): it loads, its home takes angles, its configurations move as Pinocchio moves them, its
+compiled inverse kinematics agrees with the numpy Newton on Pinocchio's kinematics, and it plans
+the same actuator inputs as the same mechanism with bounded revolute elbows."""
 
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import redres
 from redres.cli import _inspect_data, _print_inspect
 from redres.model.description import expand_xacro
 from redres.model.loading import bundled_robots
-from redres.planning import default_config
+from redres.planning import default_config, default_task
 from redres.tasks import Task, quintic_segments
 
 from conftest import load_variant
@@ -32,7 +34,7 @@ def continuous(tmp_path_factory) -> redres.RobotModel:
 def test_loads_with_angles_for_its_home(continuous, capsys) -> None:
     bounded = load_variant("3PRRR")
     assert continuous.model.nq == bounded.model.nq + 3 and continuous.model.nv == bounded.model.nv
-    assert not continuous._tree.vectorized  # Pinocchio's kinematics: RUBZ is not a native joint
+    assert continuous._tree.vectorized  # the compiled kinematics
     np.testing.assert_allclose(continuous.actuated(continuous.q_home), bounded.actuated(bounded.q_home), atol=1e-12)
     np.testing.assert_allclose(continuous.pose(continuous.q_home), bounded.pose(bounded.q_home), atol=1e-12)
     assert continuous.home_mode == bounded.home_mode
@@ -53,3 +55,32 @@ def test_plans_what_the_bounded_mechanism_plans(continuous) -> None:
     np.testing.assert_allclose(unbounded.actuated, bounded.actuated, atol=1e-9)
     assert unbounded.meta["smoothing"]["active_fraction"] > 0.1  # the limits bind: they are the same
     assert unbounded.meta["loop_residual"] < 1e-9
+
+
+def test_configurations_move_as_pinocchio_moves_them(continuous) -> None:
+    rng = np.random.default_rng(13)
+    q = np.array([pin.integrate(continuous.model, continuous.q_home, rng.standard_normal(continuous.model.nv))
+                  for _ in range(5)])
+    velocity = 2.0 * rng.standard_normal((5, continuous.model.nv))
+    expected = [pin.integrate(continuous.model, a, b) for a, b in zip(q, velocity)]
+    np.testing.assert_allclose(continuous.integrate(q, velocity), expected, rtol=0, atol=1e-14)
+
+
+def test_compiled_newton_matches_the_numpy_newton_on_pinocchio(continuous, monkeypatch) -> None:
+    task = default_task(load_variant("3PRRR"))
+    rows = np.arange(0, len(task.poses), 50)
+    rng = np.random.default_rng(14)
+    guess = np.array([pin.integrate(continuous.model, continuous.q_home, 0.05 * rng.standard_normal(continuous.model.nv))
+                      for _ in rows])
+    solve = lambda: continuous._newton(guess, continuous._unknown_v, task.poses[rows])  # noqa: E731
+    q, converged, matrices, _ = solve()
+    with monkeypatch.context() as patch:
+        patch.setattr(continuous._tree, "_vectorized", False)  # frames from Pinocchio, Newton in numpy
+        patch.setattr(continuous, "_cache", None)
+        q_ref, converged_ref, matrices_ref, _ = solve()
+    continuous._cache = None
+    assert converged.all() and converged_ref.all()
+    np.testing.assert_allclose(q, q_ref, atol=1e-10)
+    np.testing.assert_allclose(matrices, matrices_ref, atol=1e-9)
+    elbows = [continuous.model.joints[continuous.model.getJointId(f"beta_{i}")].idx_q for i in (1, 2, 3)]
+    np.testing.assert_allclose(np.hypot(q[:, elbows], q[:, np.add(elbows, 1)]), 1.0, atol=1e-14)  # still (cos, sin)

@@ -48,6 +48,10 @@ SPATIAL_URDF = "".join([
     _joint("tool_joint", "fixed", "l5", "tool", "0.05 0.1 0.2", "0.4 -0.3 0.9", "1 0 0"),
     "</robot>"])
 """A spatial tree: unaligned revolute and prismatic axes, a branch at l2 and a fixed tool frame."""
+CONTINUOUS_URDF = (SPATIAL_URDF.replace('name="r2" type="revolute"', 'name="r2" type="continuous"')
+                   .replace('name="rb1" type="revolute"', 'name="rb1" type="continuous"'))
+"""The spatial tree with two 'continuous' joints (q = (cos, sin)), one along an axis of its frame
+(Pinocchio's RUBX), one not (RevoluteUnboundedUnaligned)."""
 
 
 def _robot_data(path: str) -> str:
@@ -70,6 +74,9 @@ def _model(name: str) -> tuple[pin.Model, np.ndarray]:
         return robot.model, robot.q_home
     if name == "spatial":
         model = pin.buildModelFromXML(SPATIAL_URDF)
+    elif name == "spatial continuous":
+        model = pin.buildModelFromXML(CONTINUOUS_URDF)
+        assert {"JointModelRUBX", "JointModelRevoluteUnboundedUnaligned"} <= {j.shortname() for j in model.joints}
     elif name == "spatial free-flyer":
         model = pin.buildModelFromXML(SPATIAL_URDF, pin.JointModelFreeFlyer())
     elif name == "solo12":
@@ -90,7 +97,7 @@ def _assert_close(actual: np.ndarray, expected: np.ndarray, tolerance: float = 1
     np.testing.assert_allclose(actual, expected, rtol=0, atol=tolerance * max(1.0, np.abs(expected).max()))
 
 
-NATIVE = ["3PRRR", "spatial", "ur5", "panda"]
+NATIVE = ["3PRRR", "spatial", "spatial continuous", "ur5", "panda"]
 FALLBACK = ["spatial free-flyer", "solo12"]
 
 
@@ -145,7 +152,7 @@ def test_variation_of_chosen_rows_only(name: str) -> None:
     np.testing.assert_array_equal(rows, full[:, :, slots, components])
 
 
-@pytest.mark.parametrize("name", ["spatial", "3PRRR"])
+@pytest.mark.parametrize("name", ["spatial", "spatial continuous", "3PRRR"])
 def test_variation_is_time_derivative(name: str) -> None:
     model, center = _model(name)
     rng = np.random.default_rng(3)

@@ -83,16 +83,19 @@ def _largest(values: np.ndarray) -> float:
 
 
 @compiled
-def newton(q: np.ndarray, poses: np.ndarray, free: np.ndarray, tree: tuple, jacobian_size: int,
+def newton(q: np.ndarray, poses: np.ndarray, free: np.ndarray, entry: np.ndarray, unbounded: np.ndarray,
+           tree: tuple, jacobian_size: int,
            child: np.ndarray, parent: np.ndarray, component: np.ndarray, task_rows: np.ndarray,
            angular: np.ndarray, tolerance: float, accept_step: float, largest_step: float,
            iterations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Newton on the loop rows (and the task rows, if ``poses`` has columns) for the ``free`` entries of q.
 
     Args:
-        q: Starting configurations (N, nq), nq = nv.
+        q: Starting configurations (N, nq).
         poses: Task poses (N, m), or (N, 0) to close the loops alone.
-        free: The entries of q solved for; as many as the equations.
+        free: The velocity columns solved for; as many as the equations.
+        entry, unbounded: Per velocity column, its configuration entry and whether its joint is
+            an unbounded revolute one (q = (cos, sin), turned by the step).
         tree: The arguments of :func:`~redres.model.tree_kernels.frame_states` after q, without
             ``jacobian_size``; jacobian_size: F * 6 * nv.
         child, parent, component, task_rows, angular: As for :func:`systems`.
@@ -105,7 +108,7 @@ def newton(q: np.ndarray, poses: np.ndarray, free: np.ndarray, tree: tuple, jaco
         Configurations (N, nq), whether each converged (N,), its system's Jacobian (free
         columns) at its last evaluation (N, equations, free) and its final residual max-norm (N,).
     """
-    count, nv = q.shape
+    count, nv = q.shape[0], entry.shape[0]
     size = free.shape[0]
     q = q.copy()
     converged = np.zeros(count, dtype=np.bool_)
@@ -139,7 +142,12 @@ def newton(q: np.ndarray, poses: np.ndarray, free: np.ndarray, tree: tuple, jaco
             if not largest <= largest_step:  # also NaN
                 continue
             for c in range(size):
-                q[n, free[c]] += step[c, 0]
+                i = entry[free[c]]
+                if unbounded[free[c]]:
+                    cosine, sine = np.cos(step[c, 0]), np.sin(step[c, 0])
+                    q[n, i], q[n, i + 1] = cosine * q[n, i] - sine * q[n, i + 1], sine * q[n, i] + cosine * q[n, i + 1]
+                else:
+                    q[n, i] += step[c, 0]
             if largest < accept_step:
                 converged[n] = True
             else:

@@ -439,6 +439,14 @@ class RobotModel:
         """q (+) velocity for configurations (N, nq) and tangents (N, nv)."""
         if self.model.nq == self.model.nv:  # all joints 1-DOF: the configuration space is a vector space
             return q + velocity
+        if self._tree.vectorized:  # 1-DOF and unbounded revolute joints: (cos, sin) turned by the angle
+            entry, unbounded = self._tree.configuration_layout
+            moved = np.array(q, dtype=float)
+            moved[:, entry[~unbounded]] += velocity[:, ~unbounded]
+            first, angle = entry[unbounded], velocity[:, unbounded]
+            cosine, sine, c, s = np.cos(angle), np.sin(angle), q[:, first], q[:, first + 1]
+            moved[:, first], moved[:, first + 1] = c * cosine - s * sine, s * cosine + c * sine
+            return moved
         return np.array([pin.integrate(self.model, a, b) for a, b in zip(q, velocity)]).reshape(np.shape(q))
 
     def _newton(self, q: np.ndarray, free: np.ndarray, poses: np.ndarray | None,
@@ -463,7 +471,7 @@ class RobotModel:
         if self._fast and self._tree.vectorized and len(self._gather[0]) + task_rows == len(free):
             targets = np.zeros((len(q), 0)) if poses is None else np.ascontiguousarray(poses, float)
             return closure_kernels.newton(
-                np.ascontiguousarray(q), targets, free, self._tree.state_arguments,
+                np.ascontiguousarray(q), targets, free, *self._tree.configuration_layout, self._tree.state_arguments,
                 len(self._tree.frames) * 6 * self.model.nv, *self._gather, self._task_rows, self._angular, tolerance,
                 _ACCEPT_STEP, _LARGEST_STEP, _NEWTON_ITERATIONS)
         count = len(q)

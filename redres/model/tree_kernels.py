@@ -28,15 +28,16 @@ def _cross_component(a: np.ndarray, b: np.ndarray, k: int) -> float:
 
 @compiled
 def frame_states(q: np.ndarray, parents: np.ndarray, idx_q: np.ndarray, revolute: np.ndarray,
-                 constants: np.ndarray, frame_joint: np.ndarray, frame_constants: np.ndarray,
+                 unbounded: np.ndarray, constants: np.ndarray, frame_joint: np.ndarray, frame_constants: np.ndarray,
                  column_joint: np.ndarray, pair_frame: np.ndarray, pair_column: np.ndarray,
                  fill_component: np.ndarray, fill_pair: np.ndarray, fill_place: np.ndarray,
                  jacobian_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Frame placements and LWA Jacobians at configurations q (N, nq).
 
     Args:
-        parents, idx_q, revolute: Per joint (index 0: the universe): parent joint, configuration
-            entry and whether it is revolute (else prismatic).
+        parents, idx_q, revolute, unbounded: Per joint (index 0: the universe): parent joint, first
+            configuration entry, whether it is revolute (else prismatic) and unbounded (its
+            configuration (cos, sin) of the angle).
         constants: Per joint, the columns of [R0, R0 K, R0 K^2, R0 a, t0] (K: the axis' cross
             matrix), shape (njoints, 11, 3).
         frame_joint, frame_constants: Per frame, its joint and the columns of [R0 | t0] (F, 4, 3).
@@ -65,7 +66,7 @@ def frame_states(q: np.ndarray, parents: np.ndarray, idx_q: np.ndarray, revolute
     for n in range(count):
         for i in range(1, joints):
             parent, c = joint_rotation[parents[i]], constants[i]
-            angle = q[n, idx_q[i]]
+            angle = np.arctan2(q[n, idx_q[i] + 1], q[n, idx_q[i]]) if unbounded[i] else q[n, idx_q[i]]
             sine, versine = (np.sin(angle), 1.0 - np.cos(angle)) if revolute[i] else (0.0, 0.0)
             for r in range(3):  # row r of R_p [R0, R0 K, R0 K^2, R0 a, t0], then of R_i
                 for col in range(11):

@@ -1,7 +1,8 @@
 """Forward kinematics of a Pinocchio tree model at many configurations at once.
 
-For a tree of 1-DOF revolute and prismatic joints (aligned or unaligned axes a_i), joint i with
-parent p and placement M_i is placed in the world at oMi = oMp * M_i * exp(a_i q_i), the motion
+For a tree of revolute, prismatic and unbounded revolute joints (URDF 'continuous', configuration
+(cos q_i, sin q_i)), with aligned or unaligned axes a_i, joint i with parent p and placement M_i
+is placed in the world at oMi = oMp * M_i * exp(a_i q_i), the motion
 being a rotation by q_i [rad] about a_i (Rodrigues) or a translation a_i q_i [m]; a frame on joint
 i is at oMf = oMi * M_f. With w_j and o_j the world axis and origin of joint j, column j of the
 LOCAL_WORLD_ALIGNED Jacobian of a frame at p_f is [w_j x (p_f - o_j); w_j] (revolute) or
@@ -25,8 +26,13 @@ import pinocchio as pin
 from . import tree_kernels
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
-_ALIGNED = {f"JointModel{kind}{name}": (kind == "R", axis) for kind in "RP" for name, axis in zip("XYZ", np.eye(3))}
-"""Revolute (R) and prismatic (P) joints along an axis of their own frame: (revolute?, axis)."""
+_ALIGNED = {f"JointModel{kind}{name}": (kind != "P", axis, kind == "RUB")
+            for kind in ("R", "P", "RUB") for name, axis in zip("XYZ", np.eye(3))}
+"""Revolute (R), prismatic (P) and unbounded revolute (RUB: URDF 'continuous', q = (cos, sin)) joints
+along an axis of their own frame: (revolute?, axis, unbounded?)."""
+_UNALIGNED = {"JointModelRevoluteUnaligned": (True, False), "JointModelPrismaticUnaligned": (False, False),
+              "JointModelRevoluteUnboundedUnaligned": (True, True)}
+"""The same along any axis: (revolute?, unbounded?)."""
 
 
 def _skew(axis: np.ndarray) -> np.ndarray:
@@ -35,12 +41,17 @@ def _skew(axis: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
-def _native_joint(joint: pin.JointModel) -> tuple[bool, np.ndarray] | None:
-    """(revolute?, unit axis in the joint frame) of a natively supported joint, None for another type."""
+def _native_joint(joint: pin.JointModel) -> tuple[bool, np.ndarray, bool] | None:
+    """(revolute?, unit axis in the joint frame, unbounded?) of a natively supported joint, None for
+    another type."""
     name = joint.shortname()
-    if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
-        return name == "JointModelRevoluteUnaligned", np.array(joint.extract().axis, dtype=float)
-    return _ALIGNED.get(name)
+    if name not in _UNALIGNED:
+        return _ALIGNED.get(name)
+    revolute, unbounded = _UNALIGNED[name]
+    data = joint.createData()  # the axis from the (constant) motion subspace: [linear; angular]
+    joint.calc(data, np.array([1.0, 0.0]) if unbounded else np.zeros(1))
+    motion = np.array(data.S, dtype=float).ravel()
+    return revolute, motion[3:] if revolute else motion[:3], unbounded
 
 
 @dataclass(frozen=True)
@@ -91,7 +102,8 @@ class TreeKinematics:
         # [R0, R0 K, R0 K^2, R0 a, t0] for placement (R0, t0) and axis a (K: a's cross matrix)
         self._parents = np.array(model.parents, dtype=np.int64)
         self._idx_q = np.array([0] + [model.joints[i].idx_q for i in range(1, model.njoints)], dtype=np.int64)
-        self._revolute = np.array([False] + [kind for kind, _ in joints])
+        self._revolute = np.array([False] + [joint[0] for joint in joints])
+        self._unbounded = np.array([False] + [joint[2] for joint in joints])
         self._constants = np.zeros((model.njoints, 11, 3))
         for i in range(1, model.njoints):
             rotation, axis = model.jointPlacements[i].rotation, joints[i - 1][1]
@@ -120,10 +132,16 @@ class TreeKinematics:
         component, pair = np.nonzero(wanted[self._pair_frame].T)
         self._fill = tuple(np.ascontiguousarray(a, dtype=np.int64) for a in (
             component, pair, (self._pair_frame[pair] * 6 + component) * model.nv + self._pair_column[pair]))
-        self.state_arguments = (self._parents, self._idx_q, self._revolute, self._constants, self._frame_joint,
-                                self._frame_constants, self._column_joint, self._pair_frame, self._pair_column,
-                                *self._fill)
+        self.state_arguments = (self._parents, self._idx_q, self._revolute, self._unbounded, self._constants,
+                                self._frame_joint, self._frame_constants, self._column_joint, self._pair_frame,
+                                self._pair_column, *self._fill)
         """The arguments of :func:`~redres.model.tree_kernels.frame_states` after q, but its last."""
+
+    @property
+    def configuration_layout(self) -> tuple[np.ndarray, np.ndarray]:
+        """For each velocity column, its (first) configuration entry and whether its joint is an
+        unbounded revolute one, q = (cos, sin); native trees only."""
+        return self._idx_q[self._column_joint], self._unbounded[self._column_joint]
 
     @property
     def vectorized(self) -> bool:
