@@ -58,12 +58,16 @@ def test_plans_what_the_bounded_mechanism_plans(continuous) -> None:
 
 
 def test_configurations_move_as_pinocchio_moves_them(continuous) -> None:
+    """integrate and its inverse, difference, against Pinocchio's (angles of any size: they wrap)."""
     rng = np.random.default_rng(13)
     q = np.array([pin.integrate(continuous.model, continuous.q_home, rng.standard_normal(continuous.model.nv))
                   for _ in range(5)])
     velocity = 2.0 * rng.standard_normal((5, continuous.model.nv))
     expected = [pin.integrate(continuous.model, a, b) for a, b in zip(q, velocity)]
     np.testing.assert_allclose(continuous.integrate(q, velocity), expected, rtol=0, atol=1e-14)
+    target = np.array(expected)
+    expected_difference = [pin.difference(continuous.model, a, b) for a, b in zip(q, target)]
+    np.testing.assert_allclose(continuous.difference(q, target), expected_difference, rtol=0, atol=1e-13)
 
 
 def test_compiled_newton_matches_the_numpy_newton_on_pinocchio(continuous, monkeypatch) -> None:

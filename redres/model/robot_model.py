@@ -449,6 +449,20 @@ class RobotModel:
             return moved
         return np.array([pin.integrate(self.model, a, b) for a, b in zip(q, velocity)]).reshape(np.shape(q))
 
+    def difference(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """The tangents (N, nv) that :meth:`integrate` takes configurations ``q`` to ``target`` (N, nq) with."""
+        if self.model.nq == self.model.nv:
+            return target - q
+        if self._tree.vectorized:  # unbounded revolute joints: the angle from (c, s) to (c', s')
+            entry, unbounded = self._tree.configuration_layout
+            tangent = np.empty((len(q), self.model.nv))
+            tangent[:, ~unbounded] = target[:, entry[~unbounded]] - q[:, entry[~unbounded]]
+            first = entry[unbounded]
+            c, s, c_to, s_to = q[:, first], q[:, first + 1], target[:, first], target[:, first + 1]
+            tangent[:, unbounded] = np.arctan2(c * s_to - s * c_to, c * c_to + s * s_to)
+            return tangent
+        return np.array([pin.difference(self.model, a, b) for a, b in zip(q, target)]).reshape(len(q), self.model.nv)
+
     def _newton(self, q: np.ndarray, free: np.ndarray, poses: np.ndarray | None,
                 tolerance: float = _NEWTON_TOLERANCE) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Solve the kept loop rows (and the task rows, if ``poses``) for the ``free`` velocities.

@@ -568,13 +568,25 @@ def _interpolate(times: np.ndarray, known: np.ndarray, values: np.ndarray) -> np
     return (1.0 - weight) * values[index] + weight * values[after]
 
 
-def _hermite(times: np.ndarray, known: np.ndarray, values: np.ndarray, slopes: np.ndarray) -> np.ndarray:
-    """Cubic Hermite interpolation of ``values`` (K, d) with time derivatives ``slopes`` (K, d) at ``times``."""
+def _hermite_offsets(times: np.ndarray, known: np.ndarray, change: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                     slopes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cubic Hermite interpolant at ``times`` from the known point before each, whose change to
+    the next is ``change(index, index + 1)`` (K, d) and time derivatives ``slopes`` (K, d).
+
+    Returns:
+        The index of the known point before each time, and the offsets from it (len(times), d).
+    """
     index = np.clip(np.searchsorted(known, times, side="right") - 1, 0, len(known) - 2)
     span = (known[index + 1] - known[index])[:, None]
     s = (times - known[index])[:, None] / span
-    return ((2 * s**3 - 3 * s**2 + 1) * values[index] + (s**3 - 2 * s**2 + s) * span * slopes[index]
-            + (3 * s**2 - 2 * s**3) * values[index + 1] + (s**3 - s**2) * span * slopes[index + 1])
+    return index, ((3 * s**2 - 2 * s**3) * change(index, index + 1) + (s**3 - 2 * s**2 + s) * span * slopes[index]
+                   + (s**3 - s**2) * span * slopes[index + 1])
+
+
+def _hermite(times: np.ndarray, known: np.ndarray, values: np.ndarray, slopes: np.ndarray) -> np.ndarray:
+    """Cubic Hermite interpolation of ``values`` (K, d) with time derivatives ``slopes`` (K, d) at ``times``."""
+    index, offsets = _hermite_offsets(times, known, lambda a, b: values[b] - values[a], slopes)
+    return values[index] + offsets
 
 
 def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: np.ndarray | None = None,
@@ -684,15 +696,14 @@ def _with_start(start: _Grid, solved: _Grid) -> tuple[np.ndarray, ...]:
 def _hermite_configurations(flow: _Flow, times: np.ndarray, rows: np.ndarray, q: np.ndarray,
                             gradients: np.ndarray, maps: _Maps | None = None) -> np.ndarray:
     """Configurations at ``times`` by cubic Hermite interpolation between the solved ``rows``, with
-    q' = dq/dX X' + dq/dzeta zeta' (zeta' = grad H; the ``maps`` at q if known); the nearest
-    solved one where nq != nv."""
-    robot, known_times = flow.robot, flow.times[rows]
-    if robot.model.nq != robot.model.nv:
-        nearest = np.clip(np.searchsorted(known_times, times), 0, len(rows) - 1)
-        return q[nearest]
+    q' = dq/dX X' + dq/dzeta zeta' (zeta' = grad H; the ``maps`` at q if known), in the tangent
+    space of the configuration before each time."""
+    robot = flow.robot
     pose_maps, redundant_maps = robot.velocity_maps(q) if maps is None else maps[:2]
     velocity = pose_maps @ flow.rates[rows][:, :, None] + redundant_maps @ gradients[:, :, None]
-    return _hermite(times, known_times, q, velocity[:, :, 0])
+    index, offsets = _hermite_offsets(times, flow.times[rows], lambda a, b: robot.difference(q[a], q[b]),
+                                      velocity[:, :, 0])
+    return robot.integrate(q[index], offsets)
 
 
 def _start_on(flow: _Flow, rows: np.ndarray, start: _Grid, solved: _Grid | None
