@@ -25,6 +25,18 @@ def _at(cost, robot, q):
     return values[0], gradients[0]
 
 
+def _numeric_gradient(cost, robot, pose, zeta, q, step: float = 1e-6) -> np.ndarray:
+    """dH/dzeta by central differences of H(IK(pose, zeta +- step e_j))."""
+    numeric = np.empty(len(zeta))
+    for j in range(len(zeta)):
+        offset = np.zeros(len(zeta))
+        offset[j] = step
+        plus = _at(cost, robot, robot.inverse_kinematics(pose, zeta + offset, q_guess=q))[0]
+        minus = _at(cost, robot, robot.inverse_kinematics(pose, zeta - offset, q_guess=q))[0]
+        numeric[j] = (plus - minus) / (2 * step)
+    return numeric
+
+
 def _cases(robot, count: int, seed: int):
     generator = np.random.default_rng(seed)
     cases = []
@@ -44,16 +56,9 @@ def _cases(robot, count: int, seed: int):
 def test_gradient_matches_finite_differences(variant, name):
     robot = load_variant(variant)
     cost = COSTS.get(name)(robot)
-    step = 1e-6
     for pose, zeta, q in _cases(robot, 8, seed=11):
-        value, gradient = _at(cost, robot, q)
-        numeric = np.empty_like(gradient)
-        for j in range(len(zeta)):
-            offset = np.zeros(len(zeta))
-            offset[j] = step
-            plus = _at(cost, robot, robot.inverse_kinematics(pose, zeta + offset, q_guess=q))[0]
-            minus = _at(cost, robot, robot.inverse_kinematics(pose, zeta - offset, q_guess=q))[0]
-            numeric[j] = (plus - minus) / (2 * step)
+        gradient = _at(cost, robot, q)[1]
+        numeric = _numeric_gradient(cost, robot, pose, zeta, q)
         scale = max(1.0, np.abs(numeric).max())
         np.testing.assert_allclose(gradient, numeric, atol=1e-6 * scale, rtol=1e-6)
 
@@ -152,16 +157,9 @@ def test_frame_positions_of_a_user_cost():
             return -np.sum(deviations**2, axis=1), 2.0 * np.einsum("np,npj->nj", deviations, rates)
 
     user, compiled = NumpyLinkDistance(robot), COSTS.get("link_distance")(robot)
-    step = 1e-6
     for pose, zeta, q in _cases(robot, 4, seed=12):
         value, gradient = _at(user, robot, q)
-        numeric = np.empty_like(gradient)
-        for j in range(len(zeta)):
-            offset = np.zeros(len(zeta))
-            offset[j] = step
-            plus = _at(user, robot, robot.inverse_kinematics(pose, zeta + offset, q_guess=q))[0]
-            minus = _at(user, robot, robot.inverse_kinematics(pose, zeta - offset, q_guess=q))[0]
-            numeric[j] = (plus - minus) / (2 * step)
+        numeric = _numeric_gradient(user, robot, pose, zeta, q)
         np.testing.assert_allclose(gradient, numeric, atol=1e-6 * max(1.0, np.abs(numeric).max()), rtol=1e-6)
         expected_value, expected_gradient = _at(compiled, robot, q)
         assert value == pytest.approx(expected_value, rel=1e-12, abs=1e-15)

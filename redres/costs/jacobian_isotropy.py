@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._compiled import compiled
+from ..model.map_kernels import multiply
 from .cost import COSTS, Cost
 from .point import KinematicPoints
 
@@ -58,24 +59,14 @@ def _isotropy(jacobians: np.ndarray, derivatives: np.ndarray) -> tuple[np.ndarra
     gram, vectors, eigenvalues = np.empty((m, m)), np.empty((m, m)), np.empty(m)
     for k in range(count):
         jacobian = jacobians[k]
-        for a in range(m):
-            for b in range(m):
-                total = 0.0
-                for c in range(actuators):
-                    total += jacobian[a, c] * jacobian[b, c]
-                gram[a, b] = total
+        multiply(jacobian, jacobian.T, 1.0, gram)
         symmetric_eigen(gram, eigenvalues, vectors)
         if not eigenvalues[0] > 0.0:
             values[k] = -np.inf
             continue
         value = -eigenvalues[m - 1] / np.sqrt(np.prod(eigenvalues))
         values[k] = value
-        for e in range(m):
-            for b in range(actuators):
-                total = 0.0
-                for f in range(m):
-                    total += vectors[f, e] * jacobian[f, b]
-                projected[e, b] = total
+        multiply(vectors.T, jacobian, 1.0, projected)
         for a in range(m):
             for b in range(actuators):
                 inverse = 0.0  # (G^-1 J)[a, b] = sum_e U[a, e] (U^T J)[e, b] / lambda_e

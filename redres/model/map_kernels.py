@@ -58,7 +58,7 @@ def _invert(matrix: np.ndarray, out: np.ndarray) -> bool:
 
 
 @compiled
-def _multiply(a: np.ndarray, b: np.ndarray, scale: float, out: np.ndarray) -> None:
+def multiply(a: np.ndarray, b: np.ndarray, scale: float, out: np.ndarray) -> None:
     """out = scale a b for matrices a (r, s) and b (s, c)."""
     for i in range(a.shape[0]):
         for j in range(b.shape[1]):
@@ -124,7 +124,7 @@ def tangent_maps(systems: np.ndarray, unknown_v: np.ndarray, redundant_v: np.nda
                 right[r, m + j] = -system[r, redundant_v[j]]
         if not _invert(unknown, inverses[k]):
             return inverses, maps, False
-        _multiply(inverses[k], right, 1.0, product)
+        multiply(inverses[k], right, 1.0, product)
         for r in range(rows):
             for c in range(m + nr):
                 maps[k, unknown_v[r], c] = product[r, c]
@@ -170,20 +170,20 @@ def redundancy_derivatives(inverses: np.ndarray, maps: np.ndarray, variations: n
         _gather_rows(phi, other_v, p_matrix, q_matrix)
         if not _invert(p_matrix, j_theta):
             return jacobians, derivatives, curvatures, False
-        _multiply(j_theta, q_matrix, -1.0, j_zeta)  # J_zeta = -J_theta Q
+        multiply(j_theta, q_matrix, -1.0, j_zeta)  # J_zeta = -J_theta Q
         for a in range(m):
             for b in range(m):
                 jacobians[k, a, others[b]] = j_theta[a, b]
             for i in range(nr):
                 jacobians[k, a, redundant[i]] = j_zeta[a, i]
         for j in range(nr):
-            _multiply(variations[k, j], phi, 1.0, moved)  # d Phi (unknown rows) = -S^-1 dC_j Phi
-            _multiply(inverse, moved, -1.0, d_phi)
+            multiply(variations[k, j], phi, 1.0, moved)  # d Phi (unknown rows) = -S^-1 dC_j Phi
+            multiply(inverse, moved, -1.0, d_phi)
             _gather_rows(d_phi, other_rows, d_p, d_q)
-            _multiply(d_p, j_theta, 1.0, half)  # dJ_theta = -J_theta dP J_theta
-            _multiply(j_theta, half, -1.0, d_theta)
-            _multiply(d_theta, q_matrix, -1.0, d_zeta)  # dJ_zeta = -(dJ_theta Q + J_theta dQ)
-            _multiply(j_theta, d_q, -1.0, d_zeta_part)
+            multiply(d_p, j_theta, 1.0, half)  # dJ_theta = -J_theta dP J_theta
+            multiply(j_theta, half, -1.0, d_theta)
+            multiply(d_theta, q_matrix, -1.0, d_zeta)  # dJ_zeta = -(dJ_theta Q + J_theta dQ)
+            multiply(j_theta, d_q, -1.0, d_zeta_part)
             for a in range(m):
                 for b in range(m):
                     derivatives[k, j, a, others[b]] = d_theta[a, b]
