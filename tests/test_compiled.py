@@ -58,20 +58,22 @@ from redres.smoothing import band_kernels
 from redres.costs import jacobian_isotropy, link_distance
 for variant in ("3RRR", "PRRR+2RRR", "2PRRR+RRR", "3PRRR"):
     redres.plan(redres.load("3prrr", variant=variant))
-kernels = {f"{module.__name__}.{name}": len(getattr(module, name).signatures)
-           for module in (closure_kernels, map_kernels, tree_kernels, band_kernels, jacobian_isotropy, link_distance)
-           for name in dir(module) if hasattr(getattr(module, name), "signatures")}
-print(json.dumps(kernels))
+entries = [closure_kernels.newton, closure_kernels.systems, map_kernels.newton_steps, map_kernels.tangent_maps,
+           map_kernels.redundancy_derivatives, tree_kernels.frame_states, tree_kernels.jacobian_variation,
+           band_kernels.cholesky, band_kernels.solve, jacobian_isotropy._isotropy, link_distance._distance_deviations]
+print(json.dumps({kernel.__name__: len(kernel.signatures) for kernel in entries}))
 """
 
 
 def test_each_kernel_is_compiled_once_for_every_plan() -> None:
-    """Planning every bundled variant calls each kernel with one set of argument types, so the first
-    plan after installing compiles all that later plans need (a non-contiguous or Fortran-ordered
-    argument would compile the kernel again, at a later plan)."""
+    """Planning every bundled variant calls each kernel that Python calls with one set of argument
+    types, so the first plan after installing compiles all that later plans need (a non-contiguous
+    or Fortran-ordered argument would compile the kernel again, at a later plan). The helpers that
+    kernels call are compiled with their callers and may have several specialisations."""
     result = subprocess.run([sys.executable, "-c", SPECIALISATION_PROBE], capture_output=True, text=True,
                             timeout=600)
     assert result.returncode == 0, result.stderr
     kernels = json.loads(result.stdout.strip().splitlines()[-1])
-    assert kernels["redres.model.closure_kernels.newton"] >= 1  # the probe sees the kernels
+    unused = [name for name, count in kernels.items() if count == 0 and name != "newton_steps"]
+    assert not unused, unused  # newton_steps serves the numpy Newton only (other joint types)
     assert {name: count for name, count in kernels.items() if count > 1} == {}
