@@ -24,6 +24,8 @@ from ..model.map_kernels import multiply
 from .cost import COSTS, Cost
 from .point import KinematicPoints
 
+_EPSILON = float(np.finfo(float).eps)
+
 KINK_GAP = 1e-3
 """Relative gap (lambda_1 - lambda_2) / lambda_1 of the top eigenvalues of J J^T below which
 H1 counts as at its kink: where they meet, lambda_1 switches eigenvector and H1 is not
@@ -87,7 +89,8 @@ def _isotropy(jacobians: np.ndarray, derivatives: np.ndarray) -> tuple[np.ndarra
 def symmetric_eigen(matrix: np.ndarray, eigenvalues: np.ndarray, vectors: np.ndarray) -> None:
     """Eigenvalues (ascending) and orthonormal eigenvectors (columns) of a small symmetric matrix,
     by cyclic Jacobi rotations (``matrix`` is overwritten). Jacobi is accurate to rounding relative
-    to each eigenvalue's size, and for the 3 x 3 of a planar task takes 4-6 sweeps."""
+    to each eigenvalue's size; a 3 x 3 takes 3-5 sweeps (the 3PRRR's: 3-4, counting the last,
+    which finds nothing left to rotate)."""
     m = matrix.shape[0]
     vectors[:] = 0.0
     for i in range(m):
@@ -97,7 +100,9 @@ def symmetric_eigen(matrix: np.ndarray, eigenvalues: np.ndarray, vectors: np.nda
         for p in range(m - 1):
             for q in range(p + 1, m):
                 off = matrix[p, q]
-                if abs(off) <= 1e-18 * np.sqrt(abs(matrix[p, p] * matrix[q, q])) or off == 0.0:
+                # negligible against both diagonal entries (Demmel and Veselic's test, which keeps each
+                # eigenvalue to rounding relative to its own size); a smaller bound would chase rounding
+                if abs(off) <= _EPSILON * np.sqrt(abs(matrix[p, p] * matrix[q, q])) or off == 0.0:
                     matrix[p, q] = matrix[q, p] = 0.0
                     continue
                 rotated = True
@@ -105,12 +110,14 @@ def symmetric_eigen(matrix: np.ndarray, eigenvalues: np.ndarray, vectors: np.nda
                 tangent = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
                 cosine = 1.0 / np.sqrt(tangent * tangent + 1.0)
                 sine = tangent * cosine
-                for k in range(m):  # columns p, q, then rows p, q, then the eigenvectors' columns
-                    kp, kq = matrix[k, p], matrix[k, q]
-                    matrix[k, p], matrix[k, q] = cosine * kp - sine * kq, sine * kp + cosine * kq
+                matrix[p, p] -= tangent * off  # the rotation that zeroes (p, q), kept symmetric
+                matrix[q, q] += tangent * off
+                matrix[p, q] = matrix[q, p] = 0.0
                 for k in range(m):
-                    pk, qk = matrix[p, k], matrix[q, k]
-                    matrix[p, k], matrix[q, k] = cosine * pk - sine * qk, sine * pk + cosine * qk
+                    if k != p and k != q:
+                        kp, kq = matrix[k, p], matrix[k, q]
+                        matrix[k, p] = matrix[p, k] = cosine * kp - sine * kq
+                        matrix[k, q] = matrix[q, k] = sine * kp + cosine * kq
                 for k in range(m):
                     kp, kq = vectors[k, p], vectors[k, q]
                     vectors[k, p], vectors[k, q] = cosine * kp - sine * kq, sine * kp + cosine * kq
