@@ -165,12 +165,12 @@ class RobotModel:
                 file=self._source, element=element)
         joint_id = self.model.getJointId(name)
         joint = self.model.joints[joint_id]
-        if not actuated and joint.nv == 1:
-            return joint_id
         if not actuated:
-            raise DescriptionError(f"joint {name!r} has {joint.nv} velocities; a home value is given for a "
-                                   "joint of one (revolute, prismatic or continuous)", file=self._source,
-                                   element=element)
+            if joint.nv != 1:
+                raise DescriptionError(f"joint {name!r} has {joint.nv} velocities; a home value is given for a "
+                                       "joint of one (revolute, prismatic or continuous)", file=self._source,
+                                       element=element)
+            return joint_id
         if joint.nq != 1 or joint.nv != 1:
             raise DescriptionError(
                 f"joint {name!r} has nq={joint.nq}, nv={joint.nv}; actuated and redundant joints must be "

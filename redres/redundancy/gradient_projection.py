@@ -568,10 +568,13 @@ def _interpolate(times: np.ndarray, known: np.ndarray, values: np.ndarray) -> np
     return (1.0 - weight) * values[index] + weight * values[after]
 
 
-def _hermite_offsets(times: np.ndarray, known: np.ndarray, change: Callable[[np.ndarray, np.ndarray], np.ndarray],
+def _hermite_offsets(times: np.ndarray, known: np.ndarray, changes: np.ndarray,
                      slopes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The cubic Hermite interpolant at ``times`` from the known point before each, whose change to
-    the next is ``change(index, index + 1)`` (K, d) and time derivatives ``slopes`` (K, d).
+    """The cubic Hermite interpolant at ``times``, as offsets from the known point before each.
+
+    Args:
+        changes: From each known point to the next, shape (K - 1, d).
+        slopes: Time derivatives at the known points, shape (K, d).
 
     Returns:
         The index of the known point before each time, and the offsets from it (len(times), d).
@@ -579,13 +582,13 @@ def _hermite_offsets(times: np.ndarray, known: np.ndarray, change: Callable[[np.
     index = np.clip(np.searchsorted(known, times, side="right") - 1, 0, len(known) - 2)
     span = (known[index + 1] - known[index])[:, None]
     s = (times - known[index])[:, None] / span
-    return index, ((3 * s**2 - 2 * s**3) * change(index, index + 1) + (s**3 - 2 * s**2 + s) * span * slopes[index]
+    return index, ((3 * s**2 - 2 * s**3) * changes[index] + (s**3 - 2 * s**2 + s) * span * slopes[index]
                    + (s**3 - s**2) * span * slopes[index + 1])
 
 
 def _hermite(times: np.ndarray, known: np.ndarray, values: np.ndarray, slopes: np.ndarray) -> np.ndarray:
     """Cubic Hermite interpolation of ``values`` (K, d) with time derivatives ``slopes`` (K, d) at ``times``."""
-    index, offsets = _hermite_offsets(times, known, lambda a, b: values[b] - values[a], slopes)
+    index, offsets = _hermite_offsets(times, known, np.diff(values, axis=0), slopes)
     return values[index] + offsets
 
 
@@ -701,8 +704,7 @@ def _hermite_configurations(flow: _Flow, times: np.ndarray, rows: np.ndarray, q:
     robot = flow.robot
     pose_maps, redundant_maps = robot.velocity_maps(q) if maps is None else maps[:2]
     velocity = pose_maps @ flow.rates[rows][:, :, None] + redundant_maps @ gradients[:, :, None]
-    index, offsets = _hermite_offsets(times, flow.times[rows], lambda a, b: robot.difference(q[a], q[b]),
-                                      velocity[:, :, 0])
+    index, offsets = _hermite_offsets(times, flow.times[rows], robot.difference(q[:-1], q[1:]), velocity[:, :, 0])
     return robot.integrate(q[index], offsets)
 
 
