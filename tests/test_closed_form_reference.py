@@ -22,8 +22,8 @@ from scipy.optimize import fsolve
 from reference import prrr_closed_form as cf
 
 ROOT = Path(__file__).resolve().parents[1]
-XACRO = ROOT / "robots" / "3prrr" / "3prrr.urdf.xacro"
-TASK = ROOT / "robots" / "3prrr" / "tasks" / "pick_and_place.toml"
+XACRO = ROOT / "redres" / "robots" / "3prrr" / "3prrr.urdf.xacro"
+TASK = ROOT / "redres" / "robots" / "3prrr" / "tasks" / "pick_and_place.toml"
 GEO = cf.geometry()
 MODES = [np.array(m) for m in itertools.product((1, -1), repeat=3)]
 ACTIVE = {"3RRR": (), "PRRR+2RRR": (0,), "2PRRR+RRR": (0, 1),

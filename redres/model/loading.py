@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from importlib import resources
 from pathlib import Path
 
 from ..exceptions import DescriptionError
@@ -15,7 +16,9 @@ _ROBOT_SUFFIXES = (".urdf.xacro", ".xacro", ".urdf")
 def robots_directory() -> Path:
     """The folder of bundled robots (``REDRES_ROBOTS`` overrides it)."""
     override = os.environ.get("REDRES_ROBOTS")
-    return Path(override) if override else Path(__file__).resolve().parents[2] / "robots"
+    if override:
+        return Path(override)
+    return Path(str(resources.files("redres") / "robots"))
 
 
 def _description_file(folder: Path) -> Path | None:
