@@ -22,21 +22,23 @@ from collections import Counter
 
 import redres
 from redres.allocator import keep_freed_memory
-from redres.model.robot_model import RobotModel
+from redres.model import newton
 from redres.model.tree_kinematics import TreeKinematics
 from redres.planning import plan
 
 VARIANTS = ("3RRR", "PRRR+2RRR", "2PRRR+RRR", "3PRRR")
 
 
-def _counted(owner: type, name: str, counts: Counter, size) -> None:
-    """Wrap ``owner.name`` so that each call adds 1 to counts[name] and size(args) to counts[name + ' size']."""
+def _counted(owner, name: str, counts: Counter, size, key: str | None = None) -> None:
+    """Wrap ``owner.name`` (a class's method or a module's function) so that each call adds 1 to
+    counts[key] and size(args) to counts[key + ' size'] (key: ``name`` by default)."""
+    key = name if key is None else key
     method = getattr(owner, name)
 
     @functools.wraps(method)
     def wrapper(*args, **kwargs):
-        counts[name] += 1
-        counts[name + " size"] += size(*args, **kwargs)
+        counts[key] += 1
+        counts[key + " size"] += size(*args, **kwargs)
         return method(*args, **kwargs)
 
     setattr(owner, name, wrapper)
@@ -51,7 +53,7 @@ def main() -> None:
     counts: Counter = Counter()
     _counted(flow, "solve", counts, lambda self, zeta, *a, with_hessians=False, **k: len(zeta))
     _counted(flow, "hessians", counts, lambda self, q, gradients: len(q))
-    _counted(RobotModel, "_newton", counts, lambda self, q, *args, **kwargs: len(q))
+    _counted(newton, "solve", counts, lambda data, q, *args, **kwargs: len(q), key="newton")
     _counted(TreeKinematics, "evaluate", counts, lambda self, q: len(q))
     _counted(TreeKinematics, "jacobian_variation", counts,
              lambda self, states, velocity, rows=None: velocity.shape[0] * velocity.shape[1])
@@ -68,7 +70,7 @@ def main() -> None:
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
         reference = result.meta["gradient_projection"] or {}
         print(f"{variant:<11} {counts['solve']:>14} {counts['solve size']:>15} {counts['hessians']:>9} "
-              f"{counts['_newton']:>10} {counts['_newton size']:>11} {counts['evaluate']:>9} {counts['evaluate size']:>11} {counts['jacobian_variation']:>11} "
+              f"{counts['newton']:>10} {counts['newton size']:>11} {counts['evaluate']:>9} {counts['evaluate size']:>11} {counts['jacobian_variation']:>11} "
               f"{counts['jacobian_variation size']:>13} {reference.get('knots', '-'):>6} "
               f"{result.meta['smoothing'].get('iterations') or '-':>14} {faults:>12}")
 

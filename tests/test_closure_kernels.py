@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 import redres
+from redres.model import newton
+from redres.model.equations import ClosureEquations
 from redres.planning.pipeline import default_task
 
 from conftest import load_variant
@@ -17,10 +19,10 @@ def _both_paths(robot: redres.RobotModel, monkeypatch: pytest.MonkeyPatch, solve
     """``solve()`` by the compiled pass, then by numpy on Pinocchio's kinematics."""
     compiled = solve()
     with monkeypatch.context() as patch:
-        patch.setattr(robot._tree, "_vectorized", False)  # frames from Pinocchio, Newton in numpy
-        patch.setattr(robot, "_cache", None)
+        patch.setattr(robot.data.tree, "_vectorized", False)  # frames from Pinocchio, Newton in numpy
+        patch.setattr(robot.data, "cache", None)
         reference = solve()
-    robot._cache = None
+    robot.data.cache = None
     return compiled, reference
 
 
@@ -32,11 +34,12 @@ def test_closure_equations_match_the_general_path(variant: str, monkeypatch) -> 
     q = robot.q_home + 0.1 * rng.standard_normal((9, robot.model.nq))
     poses = robot.pose(q) + 0.05 * rng.standard_normal((9, len(robot.task_coordinates)))
     poses[::2, 2] += 2 * np.pi * rng.choice([-1, 1], 5)
-    states = robot._states(q)
-    residual, matrix = robot._system(states, poses)
-    loops_only = robot._system(states)[0]
-    monkeypatch.setattr(robot, "_fast", False)
-    expected_residual, expected_matrix = robot._system(states, poses)
+    states = robot.data.states(q)
+    residual, matrix = robot.equations.system(states, poses)
+    loops_only = robot.equations.system(states)[0]
+    general = ClosureEquations(robot.model.nv, robot.equations.loops, robot.task.rows, robot.task.angular)
+    assert robot.equations.fast and not general.fast  # the same kept rows, in numpy
+    expected_residual, expected_matrix = general.system(states, poses)
     np.testing.assert_allclose(residual, expected_residual, rtol=0, atol=1e-15)
     np.testing.assert_allclose(matrix, expected_matrix, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(loops_only, residual[:, :len(robot.rows)])
@@ -56,7 +59,7 @@ def test_inverse_kinematics_finds_the_same_roots_and_failures(variant: str, monk
     zeta = lower + (upper - lower) * rng.uniform(0.3, 0.7, (len(rows), len(lower)))
     guess = robot.q_home + 0.05 * rng.standard_normal((len(rows), robot.model.nq))
     guess[:, robot.redundant_q] = zeta
-    solve = lambda: robot._newton(guess, robot._unknown_v, poses)  # noqa: E731
+    solve = lambda: newton.solve(robot.data, guess, robot.layout.unknown_v, poses)  # noqa: E731
     (q, converged, matrices, norms), (q_ref, converged_ref, matrices_ref, norms_ref) = \
         _both_paths(robot, monkeypatch, solve)
     np.testing.assert_array_equal(converged, converged_ref)

@@ -12,6 +12,7 @@ import pytest
 import redres
 from redres.cli import _inspect_data, _print_inspect
 from redres.model.description import expand_xacro
+from redres.model import newton
 from redres.model.loading import bundled_robots
 from redres.planning import default_config, default_task
 from redres.tasks import Task, quintic_segments
@@ -34,7 +35,7 @@ def continuous(tmp_path_factory) -> redres.RobotModel:
 def test_loads_with_angles_for_its_home(continuous, capsys) -> None:
     bounded = load_variant("3PRRR")
     assert continuous.model.nq == bounded.model.nq + 3 and continuous.model.nv == bounded.model.nv
-    assert continuous._tree.vectorized  # the compiled kinematics
+    assert continuous.data.tree.vectorized  # the compiled kinematics
     np.testing.assert_allclose(continuous.actuated(continuous.q_home), bounded.actuated(bounded.q_home), atol=1e-12)
     np.testing.assert_allclose(continuous.pose(continuous.q_home), bounded.pose(bounded.q_home), atol=1e-12)
     assert continuous.home_mode == bounded.home_mode
@@ -76,13 +77,13 @@ def test_compiled_newton_matches_the_numpy_newton_on_pinocchio(continuous, monke
     rng = np.random.default_rng(14)
     guess = np.array([pin.integrate(continuous.model, continuous.q_home, 0.05 * rng.standard_normal(continuous.model.nv))
                       for _ in rows])
-    solve = lambda: continuous._newton(guess, continuous._unknown_v, task.poses[rows])  # noqa: E731
+    solve = lambda: newton.solve(continuous.data, guess, continuous.layout.unknown_v, task.poses[rows])  # noqa: E731
     q, converged, matrices, _ = solve()
     with monkeypatch.context() as patch:
-        patch.setattr(continuous._tree, "_vectorized", False)  # frames from Pinocchio, Newton in numpy
-        patch.setattr(continuous, "_cache", None)
+        patch.setattr(continuous.data.tree, "_vectorized", False)  # frames from Pinocchio, Newton in numpy
+        patch.setattr(continuous.data, "cache", None)
         q_ref, converged_ref, matrices_ref, _ = solve()
-    continuous._cache = None
+    continuous.data.cache = None
     assert converged.all() and converged_ref.all()
     np.testing.assert_allclose(q, q_ref, atol=1e-10)
     np.testing.assert_allclose(matrices, matrices_ref, atol=1e-9)

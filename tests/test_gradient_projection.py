@@ -192,7 +192,8 @@ def test_curvatures_are_the_second_derivatives_of_the_inverse_kinematics(variant
     nr = len(robot.redundant_names)
     pose, zeta = np.array([0.01, -0.02, 0.1]), np.linspace(0.05, -0.04, nr)
     q = robot.inverse_kinematics(pose, zeta, mode=robot.home_mode)
-    _, _, tangents, curvatures = robot.redundancy_derivatives(q, with_curvatures=True)
+    derivatives = robot.redundancy_derivatives(q, curvatures=True)
+    tangents, curvatures = derivatives.tangents, derivatives.curvatures
 
     def closed(offset):
         return robot.inverse_kinematics(pose, zeta + offset, q_guess=q)

@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from redres.model import map_kernels
+from redres.model import differential, map_kernels
 
 from conftest import load_variant
 
@@ -42,7 +42,8 @@ def test_jacobian_and_its_derivative_in_zeta(variant: str) -> None:
     nr = len(robot.redundant_names)
     pose, zeta = np.array([0.015, 0.01, -0.08]), np.linspace(0.04, -0.03, nr)
     q = robot.inverse_kinematics(pose, zeta, mode=robot.home_mode)
-    jacobian, derivatives, _ = robot.redundancy_derivatives(q)
+    maps = robot.redundancy_derivatives(q)
+    jacobian, derivatives = maps.jacobian, maps.derivatives
     np.testing.assert_allclose(jacobian, robot.jacobian(q), rtol=1e-10, atol=1e-10)
     h = 1e-5
     for j in range(nr):
@@ -57,9 +58,9 @@ def test_singular_maps_raise_like_numpy() -> None:
     """Where the inverse kinematics' system is singular (here: every Jacobian zeroed), the maps raise
     numpy's LinAlgError, which the gradient projection catches to find the singular step."""
     robot = load_variant("3PRRR")
-    states = robot._states(robot.q_home[None])
+    states = robot.data.states(robot.q_home[None])
     with pytest.raises(np.linalg.LinAlgError, match="singular"):
-        robot._tangent_maps(replace(states, jacobians=np.zeros_like(states.jacobians)))
+        differential.tangent_maps(robot, replace(states, jacobians=np.zeros_like(states.jacobians)))
 
 
 def test_newton_steps_solve_each_system_and_mark_the_singular_ones() -> None:

@@ -6,6 +6,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ..model.differential import RedundancyDerivatives
 from ..model.robot_model import RobotModel
 
 
@@ -34,26 +35,27 @@ class KinematicPoints:
         return self.robot.redundant(self.q)
 
     @cached_property
-    def _derivatives(self) -> tuple[np.ndarray, ...]:
-        return self.robot.redundancy_derivatives(self.q, with_curvatures=self.curved)
+    def _derivatives(self) -> RedundancyDerivatives:
+        return self.robot.redundancy_derivatives(self.q, curvatures=self.curved)
 
     @property
     def jacobian(self) -> np.ndarray:
         """Closed-chain Jacobians J, shape (N, m, actuators)."""
-        return self._derivatives[0]
+        return self._derivatives.jacobian
 
     @property
     def jacobian_derivatives(self) -> np.ndarray:
         """dJ/dzeta_j at fixed pose, shape (N, redundancy, m, actuators)."""
-        return self._derivatives[1]
+        return self._derivatives.derivatives
 
     @property
     def curvatures(self) -> np.ndarray:
         """d^2 q / dzeta_i dzeta_j at fixed pose of the first ``curved`` configurations, shape
         (curved, nv, redundancy, redundancy)."""
-        if not self.curved:
+        curvatures = self._derivatives.curvatures if self.curved else None
+        if curvatures is None:
             raise ValueError("KinematicPoints(..., curved=k) computes the curvatures of the first k configurations")
-        return self._derivatives[3]
+        return curvatures
 
     @cached_property
     def tangents(self) -> np.ndarray:

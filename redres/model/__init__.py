@@ -2,7 +2,8 @@
 
 from .description import RobotDescription, read_description
 from .loading import bundled_robots, load
-from .robot_model import Mobility, ModeBlock, RobotModel
+from .analysis import Mobility, ModeBlock
+from .robot_model import RobotModel
 
 __all__ = ["Mobility", "ModeBlock", "RobotDescription", "RobotModel", "bundled_robots", "load",
            "read_description"]

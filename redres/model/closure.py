@@ -4,13 +4,15 @@ Every row is expressed in the world frame, at the cut's frames (Pinocchio's
 ``LOCAL_WORLD_ALIGNED``): three translation rows p_child - p_parent [m], then the
 rotation rows [rad] that the cut type keeps (none for a spherical cut, the two axes
 perpendicular to the hinge for a revolute cut, all three for a fixed cut). Which of
-these rows are independent is found by :mod:`redres.model.robot_model` at load time.
+these rows are independent is found by :mod:`redres.model.analysis` at load time.
 
 The functions work on the frame arrays of :class:`redres.model.tree_kinematics.FrameStates`
 for N configurations at once; a loop knows the slots of its two frames in those arrays.
 """
 
 from __future__ import annotations
+
+import copy
 
 import numpy as np
 import pinocchio as pin
@@ -80,9 +82,11 @@ class LoopConstraint:
         self.size = 3 + ROTATION_ROWS[spec.type]
         self.kept = np.arange(self.size)
 
-    def keep(self, rows: np.ndarray) -> None:
-        """Evaluate only the local ``rows`` (the independent ones) unless asked for all."""
-        self.kept = np.asarray(rows, dtype=int)
+    def keeping(self, rows: np.ndarray) -> LoopConstraint:
+        """The same cut evaluating only the local ``rows`` (the independent ones) unless asked for all."""
+        kept = copy.copy(self)
+        kept.kept = np.asarray(rows, dtype=int)
+        return kept
 
     def _rows(self, full: bool) -> tuple[np.ndarray, bool]:
         rows = np.arange(self.size) if full else self.kept

@@ -148,6 +148,34 @@ class TreeKinematics:
         """True when every joint type is supported natively (compiled kernels; else Pinocchio per configuration)."""
         return self._vectorized
 
+    def integrate(self, q: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """q (+) velocity for configurations (N, nq) and tangents (N, nv), as ``pin.integrate``."""
+        if self.model.nq == self.model.nv:  # all joints 1-DOF: the configuration space is a vector space
+            return q + velocity
+        if self._vectorized:  # 1-DOF and unbounded revolute joints: (cos, sin) turned by the angle
+            entry, unbounded = self.configuration_layout
+            moved = np.array(q, dtype=float)
+            moved[:, entry[~unbounded]] += velocity[:, ~unbounded]
+            first, angle = entry[unbounded], velocity[:, unbounded]
+            cosine, sine, c, s = np.cos(angle), np.sin(angle), q[:, first], q[:, first + 1]
+            moved[:, first], moved[:, first + 1] = c * cosine - s * sine, s * cosine + c * sine
+            return moved
+        return np.array([pin.integrate(self.model, a, b) for a, b in zip(q, velocity)]).reshape(np.shape(q))
+
+    def difference(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """The tangents (N, nv) that :meth:`integrate` takes configurations ``q`` to ``target`` (N, nq) with."""
+        if self.model.nq == self.model.nv:
+            return target - q
+        if self._vectorized:  # unbounded revolute joints: the angle from (c, s) to (c', s')
+            entry, unbounded = self.configuration_layout
+            tangent = np.empty((len(q), self.model.nv))
+            tangent[:, ~unbounded] = target[:, entry[~unbounded]] - q[:, entry[~unbounded]]
+            first = entry[unbounded]
+            c, s, c_to, s_to = q[:, first], q[:, first + 1], target[:, first], target[:, first + 1]
+            tangent[:, unbounded] = np.arctan2(c * s_to - s * c_to, c * c_to + s * s_to)
+            return tangent
+        return np.array([pin.difference(self.model, a, b) for a, b in zip(q, target)]).reshape(len(q), self.model.nv)
+
     def evaluate(self, q: np.ndarray) -> FrameStates:
         """Placements and LWA Jacobians of the frames at configurations ``q`` of shape (N, nq)."""
         q = np.array(q, dtype=float)  # a copy: the states keep it

@@ -90,7 +90,7 @@ class _Maps(NamedTuple):
     def at(robot: RobotModel, q: np.ndarray) -> _Maps:
         """The maps at closed configurations ``q`` (K, nq)."""
         pose, redundant = robot.velocity_maps(q)
-        return _Maps(pose, redundant, robot.redundancy_derivatives(q, with_curvatures=True)[3])
+        return _Maps(pose, redundant, robot.redundancy_derivatives(q, curvatures=True).curvatures)
 
     @staticmethod
     def stacked(parts: list[_Maps | None]) -> _Maps | None:

@@ -1,0 +1,164 @@
+r"""The closure equations of a closed chain: its kept loop rows and its task rows.
+
+Stacked as C = [K; T]: the kept rows K of the loop cuts (:mod:`~redres.model.closure`) and the
+task rows T of the task frame (its world position components and its angle about z). Evaluated
+on :class:`~redres.model.tree_kinematics.FrameStates` for N configurations at once, whose frame 0
+is the task frame and frames 1 + 2 i, 2 + 2 i the child and parent frames of loop i. When every
+kept row is a translation row, the rows are differences of rows of two cut frames' positions and
+Jacobians, built by the compiled :func:`~redres.model.closure_kernels.systems` (the fast path).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import closure_kernels
+from .closure import LoopConstraint
+from .tree_kinematics import FrameStates, TreeKinematics
+
+TASK_COORDINATES = {"x": 0, "y": 1, "z": 2, "rz": 5}
+"""Supported task coordinates: world position components and the planar angle about z, with their
+rows in a LOCAL_WORLD_ALIGNED frame Jacobian."""
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angle wrapped to [-pi, pi) [rad]."""
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class ClosureEquations:
+    """The kept loop rows and the task rows of a closed chain.
+
+    Attributes:
+        nv: Velocity dimension of the tree.
+        loops: The loop cuts, each with its kept rows.
+        task_rows: Rows (0-5) of the task frame's LWA Jacobian, one per task coordinate.
+        angular: Which task coordinates are the angle about z.
+        selected: Whether the independent loop rows have been selected (at load time, not yet:
+            every row of every cut is kept).
+    """
+
+    nv: int
+    loops: tuple[LoopConstraint, ...]
+    task_rows: np.ndarray
+    angular: np.ndarray
+    selected: bool = False
+    gather: tuple[np.ndarray, np.ndarray, np.ndarray] = field(init=False, repr=False)
+    """Kept loop rows as (child frame slot, parent frame slot, component) triples."""
+    fast: bool = field(init=False)
+    """Every kept loop row is a translation row (the compiled path)."""
+    variation_rows: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
+    """(frame slots, components) of the Jacobian rows whose variations the fast path needs: the kept
+    loop rows at the child, then at the parent frames, then the task rows."""
+
+    def __post_init__(self) -> None:
+        child: list[int] = []
+        parent: list[int] = []
+        component: list[int] = []
+        for index, loop in enumerate(self.loops):
+            child += [1 + 2 * index] * len(loop.kept)
+            parent += [2 + 2 * index] * len(loop.kept)
+            component += [int(k) for k in loop.kept]
+        components = np.array(component, dtype=int)
+        object.__setattr__(self, "gather", (np.array(child, dtype=int), np.array(parent, dtype=int), components))
+        object.__setattr__(self, "fast", self.selected and bool(np.all(components < 3)))
+        object.__setattr__(self, "variation_rows", (
+            np.array(child + parent + [0] * len(self.task_rows), dtype=int),
+            np.concatenate([components, components, self.task_rows]).astype(int)))
+
+    def keeping(self, rows: np.ndarray) -> ClosureEquations:
+        """The equations with only the loop rows ``rows`` (indices into all rows of all cuts, in order)."""
+        loops, start = [], 0
+        for loop in self.loops:
+            loops.append(loop.keeping(rows[(rows >= start) & (rows < start + loop.size)] - start))
+            start += loop.size
+        return ClosureEquations(self.nv, tuple(loops), self.task_rows, self.angular, selected=True)
+
+    @property
+    def loop_count(self) -> int:
+        """Number of kept loop rows."""
+        return len(self.gather[0])
+
+    def wanted_rows(self, frames: int, tracked: Sequence[int]) -> np.ndarray | None:
+        """The Jacobian rows (frames, 6) that these equations and the ``tracked`` frame slots (positions
+        only) read; None (all) before the loop rows are selected."""
+        if not self.selected:
+            return None
+        wanted = np.zeros((frames, 6), dtype=bool)
+        wanted[0, self.task_rows] = True
+        if self.fast:
+            child, parent, component = self.gather
+            wanted[child, component] = wanted[parent, component] = True
+        else:
+            wanted[1:1 + 2 * len(self.loops)] = True
+        wanted[sorted(tracked), :3] = True
+        return wanted
+
+    def loop_residual(self, states: FrameStates, full: bool = False) -> np.ndarray:
+        """Kept (or all) loop rows, shape (N, rows) [m, rad]."""
+        if not self.loops:
+            return np.zeros((len(states.positions), 0))
+        return np.concatenate([loop.residual(states.positions, states.rotations, full) for loop in self.loops], 1)
+
+    def loop_terms(self, states: FrameStates, full: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Kept (or all) loop rows and their Jacobian, shapes (N, rows) and (N, rows, nv)."""
+        if not self.loops:
+            count = len(states.positions)
+            return np.zeros((count, 0)), np.zeros((count, 0, self.nv))
+        if self.fast and not full:
+            residual, matrix = self.system(states)
+            return residual, matrix[:, :residual.shape[1]]
+        return (self.loop_residual(states, full),
+                np.concatenate([loop.jacobian(states.rotations, states.jacobians, full) for loop in self.loops], 1))
+
+    def task_terms(self, states: FrameStates) -> tuple[np.ndarray, np.ndarray]:
+        """Task coordinates (N, m) [m, rad] and their Jacobian (N, m, nv)."""
+        values = states.positions[:, 0, np.minimum(self.task_rows, 2)]
+        rotation = states.rotations[:, 0]
+        values[:, self.angular] = np.arctan2(rotation[:, 1, 0], rotation[:, 0, 0])[:, None]
+        return values, states.jacobians[:, 0, self.task_rows]
+
+    def system(self, states: FrameStates, poses: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Residual (N, rows + m) and Jacobian (N, rows + m, nv) of (kept loop rows; task rows).
+
+        The task residual is the task coordinates' error from ``poses`` (N, m), the angle's wrapped
+        to [-pi, pi); without ``poses`` it is left out.
+        """
+        if self.fast:
+            return closure_kernels.systems(states.positions, states.rotations, states.jacobians,
+                                           np.zeros((len(states.positions), 0)) if poses is None
+                                           else np.ascontiguousarray(poses, float),
+                                           *self.gather, self.task_rows, self.angular)
+        residual, loops = self.loop_terms(states)
+        values, task = self.task_terms(states)
+        matrix = np.concatenate([loops, task], axis=1)
+        if poses is None:
+            return residual, matrix
+        error = values - poses
+        error[:, self.angular] = wrap_angle(error[:, self.angular])
+        return np.concatenate([residual, error], axis=1), matrix
+
+    def jacobian_variation(self, tree: TreeKinematics, states: FrameStates,
+                           velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Derivatives of the kept loop rows' and the task rows' Jacobians along velocities (N, D, nv).
+
+        Returns:
+            Shapes (N, D, rows, nv) and (N, D, m, nv).
+        """
+        if self.fast:  # only the kept loop rows and the task rows
+            variations = tree.jacobian_variation(states, velocity, self.variation_rows)
+            count = self.loop_count
+            return variations[:, :, :count] - variations[:, :, count:2 * count], variations[:, :, 2 * count:]
+        frames = 1 + 2 * len(self.loops)
+        variations = tree.jacobian_variation(states, velocity, (np.repeat(np.arange(frames), 6),
+                                                                np.tile(np.arange(6), frames)))
+        variations = variations.reshape(variations.shape[:2] + (frames, 6, self.nv))
+        task = variations[:, :, 0, self.task_rows]
+        if not self.loops:
+            return np.zeros(task.shape[:2] + (0, self.nv)), task
+        return (np.concatenate([loop.jacobian_variation(states.rotations, states.jacobians, variations, velocity)
+                                for loop in self.loops], axis=2), task)

@@ -1,0 +1,153 @@
+r"""Inverse and forward kinematics of a closed chain, and its working mode.
+
+* inverse kinematics :math:`q(X, \zeta)` by Newton on the loop rows and the task rows, with the
+  redundant joints fixed, keeping the working mode (for one pose, N poses, or a path);
+* forward kinematics :math:`q(\Theta)` by Newton on the loop rows, actuators fixed.
+
+The working mode is read off the block-triangular form of the inverse-kinematics Jacobian (one
+diagonal block per leg for a parallel robot, :class:`~redres.model.analysis.ModeBlock`): the
+sign of each block's determinant can only change through a type-I singularity of that block.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..exceptions import PoseUnreachable, WorkingModeChanged
+from . import newton
+from .analysis import ModeBlock, worst_loop
+
+if TYPE_CHECKING:
+    from .robot_model import RobotModel
+
+
+class ModeSigns:
+    """The signs of the mode blocks' determinants, one batched determinant per block size."""
+
+    def __init__(self, blocks: list[ModeBlock]):
+        self.count = len(blocks)
+        self.groups = []
+        for size in sorted({len(b.rows) for b in blocks}):
+            members = np.array([i for i, b in enumerate(blocks) if len(b.rows) == size])
+            self.groups.append((members, np.array([blocks[i].rows for i in members]),
+                                np.array([blocks[i].columns for i in members])))
+
+    def __call__(self, matrix: np.ndarray) -> np.ndarray:
+        """Signs for inverse-kinematics Jacobians (N, rows, unknown), shape (N, blocks)."""
+        signs = np.zeros((len(matrix), self.count), dtype=int)
+        for members, rows, columns in self.groups:
+            signs[:, members] = np.sign(np.linalg.det(matrix[:, rows[:, :, None], columns[:, None, :]]))
+        return signs
+
+
+def working_mode(robot: RobotModel, q: np.ndarray) -> tuple[int, ...]:
+    """Sign of each mode block's determinant at one configuration ``q`` (nq,)."""
+    data = robot.data
+    matrix = data.equations.system(data.states(np.asarray(q, dtype=float)[None]))[1][:, :, robot.layout.unknown_v]
+    return tuple(int(s) for s in robot.mode_signs(matrix)[0])
+
+
+def check_inputs(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray) -> None:
+    """Poses (..., m) and redundant values (..., redundancy) of matching shapes, finite.
+
+    Raises:
+        ValueError: Otherwise, naming the coordinates or joints expected.
+    """
+    m, nr = len(robot.task_coordinates), len(robot.redundant_names)
+    if poses.shape[-1:] != (m,) or not np.all(np.isfinite(poses)):
+        raise ValueError(f"pose must hold {m} finite values ({' '.join(robot.task_coordinates)}), got {poses}")
+    if redundant.shape[-1:] != (nr,) or redundant.shape[:-1] != poses.shape[:-1] or \
+            not np.all(np.isfinite(redundant)):
+        raise ValueError(f"redundant must hold {nr} finite values ({' '.join(robot.redundant_names)}) per "
+                         f"pose, got {redundant}")
+
+
+def solve_batch(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray, q_guess: np.ndarray,
+                mode: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse kinematics of N poses at once, without raising: (q (N, nq), reached (N,))."""
+    q = np.array(q_guess, dtype=float)
+    q[:, robot.redundant_q] = redundant
+    q, converged, matrices, _ = newton.solve(robot.data, q, robot.layout.unknown_v, poses)
+    reached = converged & np.all(robot.mode_signs(matrices) == np.asarray(mode), axis=1)
+    return q, reached
+
+
+def solve_one(robot: RobotModel, pose: np.ndarray, redundant: np.ndarray, q_guess: np.ndarray | None,
+              mode: tuple[int, ...] | None) -> np.ndarray:
+    """See :meth:`RobotModel.inverse_kinematics`."""
+    pose = np.asarray(pose, dtype=float).reshape(-1)
+    redundant = np.asarray(redundant, dtype=float).reshape(-1)
+    check_inputs(robot, pose, redundant)
+    q = (robot.q_home if q_guess is None else np.asarray(q_guess, dtype=float)).copy()
+    if mode is None:
+        mode = robot.home_mode if q_guess is None else working_mode(robot, q)
+    q[robot.redundant_q] = redundant
+    solved, converged, matrices, _ = newton.solve(robot.data, q[None], robot.layout.unknown_v, pose[None])
+    if not converged[0]:
+        raise PoseUnreachable(f"pose {np.array2string(pose, precision=5)} is out of reach: "
+                              f"{open_loop(robot, solved[0], pose)}", pose=pose)
+    reached = tuple(int(s) for s in robot.mode_signs(matrices)[0])
+    if reached != tuple(mode):
+        changed = [", ".join(b.joints) for b, s, t in zip(robot.mode_blocks, reached, mode) if s != t]
+        raise WorkingModeChanged(
+            f"pose {np.array2string(pose, precision=5)}: the inverse kinematics left the working mode "
+            f"in the chain of joints ({'; '.join(changed)}); start nearer (q_guess) or pass mode=")
+    return solved[0]
+
+
+def solve_path(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray, q_start: np.ndarray | None,
+               mode: tuple[int, ...] | None, times: np.ndarray | None, q_guess: np.ndarray | None) -> np.ndarray:
+    """See :meth:`RobotModel.inverse_kinematics_path`."""
+    poses = np.asarray(poses, dtype=float)
+    redundant = np.asarray(redundant, dtype=float).reshape(len(poses), -1)
+    check_inputs(robot, poses, redundant)
+    mode = robot.home_mode if mode is None else tuple(mode)
+    start = robot.q_home if q_start is None else np.asarray(q_start, dtype=float)
+    guess = np.broadcast_to(start, (len(poses), len(start))) if q_guess is None else q_guess
+    path, reached = solve_batch(robot, poses, redundant, guess, mode)
+    for k in np.flatnonzero(~reached):
+        previous = path[k - 1] if k else start
+        try:
+            path[k] = solve_one(robot, poses[k], redundant[k], previous, mode)
+        except (PoseUnreachable, WorkingModeChanged) as error:
+            where = f"t = {times[k]:.4f} s" if times is not None else f"step {k}"
+            raise type(error)(f"{where}: {error}") from None
+    return path
+
+
+def open_loop(robot: RobotModel, q: np.ndarray, pose: np.ndarray) -> str:
+    """Minimise the closure error by damped least squares, the pose held; say which loop stays open."""
+    data, unknown_v = robot.data, robot.layout.unknown_v
+    weights = np.ones(len(robot.rows) + len(robot.task_coordinates))
+    weights[len(robot.rows):] = 1e4  # hold the pose: the gap shows in the loops
+    damping, step = 1e-3, np.zeros(robot.model.nv)
+
+    def system(at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        residual, matrix = data.equations.system(data.states(at[None]), pose[None])
+        return weights * residual[0], weights[:, None] * matrix[0][:, unknown_v]
+
+    residual, matrix = system(q)
+    for _ in range(300):  # Levenberg-Marquardt
+        step[unknown_v] = np.linalg.solve(matrix.T @ matrix + damping * np.eye(matrix.shape[1]), -matrix.T @ residual)
+        trial = data.tree.integrate(q[None], step[None])[0]
+        trial_residual, trial_matrix = system(trial)
+        if trial_residual @ trial_residual < residual @ residual:
+            q, residual, matrix = trial, trial_residual, trial_matrix
+            damping = max(damping / 3.0, 1e-12)
+        else:
+            damping *= 5.0
+        if np.abs(step).max() < 1e-12:
+            break
+    return f"loop {worst_loop(data, q).replace('open by', 'stays open by at least')} m"
+
+
+def forward(robot: RobotModel, actuated, q_guess: np.ndarray | None) -> np.ndarray:
+    """See :meth:`RobotModel.forward_kinematics`."""
+    actuated = np.asarray(actuated, dtype=float).reshape(-1)
+    if actuated.shape != (len(robot.actuated_names),) or not np.all(np.isfinite(actuated)):
+        raise ValueError(f"actuated must hold {len(robot.actuated_names)} finite values, got {actuated}")
+    q = (robot.q_home if q_guess is None else np.asarray(q_guess, dtype=float)).copy()
+    q[robot.actuated_q] = actuated
+    return newton.close(robot.data, q, robot.layout.passive_v)[0]
