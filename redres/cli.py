@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import __version__
 from ._compiled import compile_timer
 from .allocator import keep_freed_memory
 from .exceptions import RedresError
@@ -172,6 +173,7 @@ def _command_compare(args: argparse.Namespace) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``redres`` command."""
     parser = argparse.ArgumentParser(prog="redres", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"redres {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
 
     inspect = commands.add_parser("inspect", help="show a robot's joints, loops, mobility and limits")
