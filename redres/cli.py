@@ -1,14 +1,16 @@
-"""The ``redres`` command line: ``inspect``, ``plan``, ``compare``.
+"""The redres command line: inspect, plan, compare.
 
-A user error prints one line (``redres: error: ...``) and exits with status 2; it never
-prints a traceback.
+Every argument is checked before any work; a user error prints one line
+(``redres: error: ...``) and exits with status 2; it never prints a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +18,7 @@ import numpy as np
 from . import __version__
 from ._compiled import compile_timer
 from .allocator import keep_freed_memory
-from .exceptions import RedresError
+from .exceptions import ArgumentError, RedresError
 
 
 class ProgressBar:
@@ -44,8 +46,56 @@ class ProgressBar:
 def _load(args: argparse.Namespace):
     from .model import load
 
-    xacro_args = {"variant": args.variant} if args.variant else {}
-    return load(args.robot, **xacro_args)
+    return load(args.robot, **({"variant": args.variant} if args.variant else {}))
+
+
+def _check_robot(args: argparse.Namespace) -> None:
+    """The robot names a bundled robot or a description file, and ``--variant`` one of its variants."""
+    from .model.loading import resolve
+    from .model.variants import match_variant
+
+    match_variant(resolve(args.robot), args.variant)
+
+
+def _check_writable(option: str, folder: Path) -> None:
+    """``folder`` (existing) takes a new file: tried with a temporary one."""
+    try:
+        with tempfile.TemporaryFile(dir=folder, prefix=".redres-check-"):
+            pass
+    except OSError as error:
+        raise ArgumentError(f"{option}: cannot write in folder {folder} ({error.strerror})") from None
+
+
+def _check_output_file(option: str, value: str) -> None:
+    """``value`` can be written as a file: not a folder, in an existing folder that takes files."""
+    path = Path(value)
+    if path.is_dir():
+        raise ArgumentError(f"{option} {value}: is a folder; name a file in it, e.g. {path / 'plan.npz'}")
+    if not path.parent.is_dir():
+        raise ArgumentError(f"{option} {value}: folder {path.parent} does not exist")
+    _check_writable(option, path.parent)
+
+
+def _check_output_folder(option: str, value: str) -> None:
+    """``value`` can be a folder: an existing folder, or a new one under an existing folder that takes files."""
+    path = Path(value)
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        what = "is a file" if existing == path else f"is under {existing}, a file"
+        raise ArgumentError(f"{option} {value}: {what}; name a folder")
+    _check_writable(option, existing)
+
+
+def _check_input_file(option: str, value: str | None) -> None:
+    if value is not None and not Path(value).is_file():
+        raise ArgumentError(f"{option} {value}: no such file")
+
+
+def _check_plotting(option: str) -> None:
+    if importlib.util.find_spec("matplotlib") is None:
+        raise ArgumentError(f"{option} needs matplotlib: pip install 'redres[plots]'")
 
 
 def _inspect_data(robot) -> dict:
@@ -105,6 +155,7 @@ def _print_inspect(data: dict) -> None:
 
 
 def _command_inspect(args: argparse.Namespace) -> None:
+    _check_robot(args)
     data = _inspect_data(_load(args))
     if args.json:
         print(json.dumps(data, indent=2))
@@ -147,6 +198,13 @@ def _summary(plan, compiling: float = 0.0) -> str:
 def _command_plan(args: argparse.Namespace) -> None:
     from .planning import plan
 
+    _check_robot(args)
+    _check_input_file("--task", args.task)
+    _check_input_file("--config", args.config)
+    _check_output_file("--out", args.out)
+    if args.plots:
+        _check_output_folder("--plots", args.plots)
+        _check_plotting("--plots")
     keep_freed_memory()
     with compile_timer() as compiled:
         robot = _load(args)
@@ -162,6 +220,13 @@ def _command_plan(args: argparse.Namespace) -> None:
 
 
 def _command_compare(args: argparse.Namespace) -> None:
+    from .model.loading import resolve
+
+    resolve(args.robot)
+    _check_input_file("--task", args.task)
+    _check_input_file("--config", args.config)
+    _check_output_folder("--out", args.out)
+    _check_plotting("compare")
     from .plots import compare_variants
 
     keep_freed_memory()
@@ -170,32 +235,77 @@ def _command_compare(args: argparse.Namespace) -> None:
         print(f"  wrote {path}")
 
 
+def _variants_help() -> str:
+    """The bundled robots' variants, for the help of ``--variant``."""
+    from .model.loading import bundled_robots
+    from .model.variants import declared_variants
+
+    listed = []
+    for name, path in bundled_robots().items():
+        variants = declared_variants(path)
+        if variants.names:
+            listed.append(f"{name}: {', '.join(variants.names)} (default {variants.default})")
+    return ("variant of the robot, any case" + (f"; {'; '.join(listed)}" if listed else "")
+            + "; a robot of your own declares its variants in <redres><variants names=...>")
+
+
+_DESCRIPTION = """redres: redundancy resolution of kinematically redundant robots.
+
+Plan the inputs of every actuator of a closed-chain robot along an end-effector task
+(gradient projection, smoothing under actuator limits, inverse kinematics), written as
+a self-describing plan file. Bundled robots: see 'redres inspect --help'."""
+
+_EXAMPLES = {
+    "inspect": "example:\n  redres inspect 3prrr --variant 3rrr\n  redres inspect path/to/robot.urdf.xacro --json",
+    "plan": "examples:\n  redres plan 3prrr --out plan.npz --plots plots\n"
+            "  redres plan 3prrr --variant PRRR+2RRR --task my_task.toml --config my_plan.toml --out prrr.npz",
+    "compare": "example:\n  redres compare 3prrr --out compare",
+}
+
+
+def _add_robot_arguments(command: argparse.ArgumentParser, variants: str) -> None:
+    from .model.loading import bundled_robots
+
+    command.add_argument("robot", help=f"a bundled robot ({', '.join(bundled_robots()) or 'none found'}), "
+                                       "or a URDF/xacro file or its folder")
+    command.add_argument("--variant", help=variants)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``redres`` command."""
-    parser = argparse.ArgumentParser(prog="redres", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"redres {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(prog="redres", description=_DESCRIPTION,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"redres {__version__}",
+                        help="print the version and exit")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    inspect = commands.add_parser("inspect", help="show a robot's joints, loops, mobility and limits")
-    inspect.add_argument("robot", help="bundled robot name or URDF/xacro path")
-    inspect.add_argument("--variant", help="xacro 'variant' argument (3prrr: 3RRR, PRRR+2RRR, 2PRRR+RRR, 3PRRR)")
+    def command(name: str, summary: str) -> argparse.ArgumentParser:
+        return commands.add_parser(name, help=summary, description=summary, epilog=_EXAMPLES.get(name),
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    variants = _variants_help()
+    inspect = command("inspect", "show a robot's joints, loops, mobility and limits")
+    _add_robot_arguments(inspect, variants)
     inspect.add_argument("--json", action="store_true", help="print JSON instead of a table")
     inspect.set_defaults(run=_command_inspect)
 
-    planner = commands.add_parser("plan", help="plan all actuator inputs along a task")
-    planner.add_argument("robot")
-    planner.add_argument("--variant")
+    planner = command("plan", "plan all actuator inputs along a task and write the plan file")
+    _add_robot_arguments(planner, variants)
     planner.add_argument("--task", help="task file (.toml or .csv); default: the robot's default task")
-    planner.add_argument("--config", help="planning config (.toml): costs, weights, limits")
-    planner.add_argument("--out", default="plan.npz", help="plan file to write (default plan.npz)")
-    planner.add_argument("--plots", help="folder to write PNG plots into")
+    planner.add_argument("--config", help="planning config (.toml): costs, weights, limits; default: the "
+                                          "robot's plan.toml, else the paper's weights")
+    planner.add_argument("--out", default="plan.npz", help="plan file to write (default plan.npz); its folder "
+                                                           "must exist")
+    planner.add_argument("--plots", metavar="FOLDER", help="folder to write PNG plots into (created if missing; "
+                                                           "needs the plots extra)")
     planner.set_defaults(run=_command_plan)
 
-    compare = commands.add_parser("compare", help="plan every variant on one task; table and plots")
-    compare.add_argument("robot")
-    compare.add_argument("--task")
-    compare.add_argument("--config")
-    compare.add_argument("--out", default="compare", help="folder for the table and plots (default compare/)")
+    compare = command("compare", "plan every variant of a bundled robot on one task; a table and plots")
+    compare.add_argument("robot", help="a bundled robot that declares variants")
+    compare.add_argument("--task", help="task file (.toml or .csv); default: each variant's default task")
+    compare.add_argument("--config", help="planning config (.toml); default: each variant's own")
+    compare.add_argument("--out", default="compare", metavar="FOLDER",
+                         help="folder for the table and plots (default compare/, created if missing)")
     compare.set_defaults(run=_command_compare)
     return parser
 

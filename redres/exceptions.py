@@ -80,6 +80,10 @@ class NotWithinLimits(RedresError):
         super().__init__(message)
 
 
+class ArgumentError(RedresError):
+    """A command-line argument names a file or folder that cannot serve (checked before any work)."""
+
+
 class ConfigError(RedresError):
     """A configuration or task file (TOML, CSV) is invalid."""
 

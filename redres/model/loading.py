@@ -9,6 +9,7 @@ from pathlib import Path
 from ..exceptions import DescriptionError
 from .description import read_description
 from .robot_model import RobotModel
+from .variants import match_variant
 
 _ROBOT_SUFFIXES = (".urdf.xacro", ".xacro", ".urdf")
 
@@ -67,7 +68,9 @@ def load(name_or_path: str | os.PathLike, **xacro_args: str) -> RobotModel:
 
     Args:
         name_or_path: A bundled robot name (``"3prrr"``) or a URDF/xacro file (or its folder).
-        **xacro_args: Xacro arguments, e.g. ``variant="3PRRR"``.
+        **xacro_args: Xacro arguments, e.g. ``variant="3PRRR"``; a variant is matched to the
+            declared ones regardless of case, and the default is passed when none is given
+            (so ``RobotModel.variant`` names the variant used).
 
     Returns:
         The analysed :class:`RobotModel`.
@@ -78,4 +81,8 @@ def load(name_or_path: str | os.PathLike, **xacro_args: str) -> RobotModel:
     Example:
         >>> robot = redres.load("3prrr", variant="2PRRR+RRR")
     """
-    return RobotModel(read_description(resolve(name_or_path), **xacro_args))
+    path = resolve(name_or_path)
+    variant = match_variant(path, xacro_args.pop("variant", None))
+    if variant is not None:
+        xacro_args["variant"] = variant
+    return RobotModel(read_description(path, **xacro_args))
