@@ -102,3 +102,24 @@ class QPSubproblemFailed(RedresError):
 
 class PlanFileError(RedresError):
     """A plan file is missing, truncated or not a redres plan."""
+
+
+class HardwareError(RedresError):
+    """Drives, their bus or their configuration (the hardware file) cannot do what was asked."""
+
+
+class BackendNotFound(HardwareError):
+    """A drive backend is not registered, or its optional dependency is not installed."""
+
+
+class DriveFault(HardwareError):
+    """A drive faulted (or was lost) during a run; every axis has been halted.
+
+    Attributes:
+        axis: The actuator whose drive faulted, if one did.
+        time: Time into the run [s], if the run had started.
+    """
+
+    def __init__(self, message: str, axis: str | None = None, time: float | None = None):
+        self.axis, self.time = axis, time
+        super().__init__(message)

@@ -69,18 +69,9 @@ class Plan:
         meta = dict(self.meta, format=FORMAT, format_version=FORMAT_VERSION)
         arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
         try:
-            descriptor, temporary = _new_file_beside(path)
+            write_npz_atomically(path, arrays)
         except OSError as error:
             raise PlanFileError(f"{path}: cannot write in folder {path.parent}: {error.strerror}") from None
-        try:
-            with os.fdopen(descriptor, "wb") as stream:
-                np.savez(stream, **arrays)
-                stream.flush()
-                os.fsync(stream.fileno())
-            os.replace(temporary, path)
-        except BaseException:
-            Path(temporary).unlink(missing_ok=True)
-            raise
         return path
 
     @classmethod
@@ -114,6 +105,25 @@ class Plan:
         values["actuated_names"] = [str(n) for n in contents["actuated_names"]]
         values["meta"] = meta
         return cls(**values)
+
+
+def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``arrays`` as an ``.npz`` at ``path``: into a new file beside it, flushed, then
+    renamed over it, so that a reader sees the old file or the whole new one.
+
+    Raises:
+        OSError: The folder cannot be written (nothing is left behind).
+    """
+    descriptor, temporary = _new_file_beside(path)
+    try:
+        with os.fdopen(descriptor, "wb") as stream:
+            np.savez(stream, **arrays)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
 
 
 def _new_file_beside(path: Path) -> tuple[int, Path]:

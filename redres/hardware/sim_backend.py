@@ -1,0 +1,110 @@
+"""The ``sim`` backend: ideal in-process drives with velocity and acceleration limits.
+
+Each axis follows the trajectory's interpolated reference with a one-step-ahead
+velocity command, clipped to the axis's speed and acceleration limits, every
+millisecond. No bus, no dependency: for dry runs and tutorials.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..exceptions import HardwareError
+from .interface import DriveBackend, SampleCallback
+
+STEP = 1e-3
+"""The simulated drives' control period [s]."""
+
+
+class SimBackend(DriveBackend):
+    """Ideal drives.
+
+    Args:
+        names: Actuator names.
+        hardware: Unused (the limits come from :meth:`configure`).
+        realtime: Run trajectories at wall-clock speed (default: as fast as possible).
+        start: Initial joint positions (default: zeros).
+    """
+
+    def __init__(self, names: list[str], hardware=None, realtime: bool = False, start=None):
+        super().__init__(names)
+        self.realtime = realtime
+        self._position = np.zeros(len(names)) if start is None else np.array(start, dtype=float)
+        self._velocity = np.zeros(len(names))
+        self._speed = np.full(len(names), np.inf)
+        self._acceleration = np.full(len(names), np.inf)
+        self._connected = self._enabled = False
+
+    def connect(self) -> None:
+        self._connected = True
+
+    def configure(self, limits) -> None:
+        self._speed, self._acceleration = np.array(limits.velocity), np.array(limits.acceleration)
+        self._lower, self._upper = np.array(limits.lower), np.array(limits.upper)
+
+    def enable(self) -> None:
+        self._require(connected=True)
+        self._enabled = True
+
+    def home(self) -> None:
+        self._require(enabled=True)
+
+    def move_to(self, position: np.ndarray) -> None:
+        self._require(enabled=True)
+        target = np.asarray(position, dtype=float)
+        for _ in range(10**7):
+            if np.all(np.abs(target - self._position) < 1e-12) and not np.any(self._velocity):
+                return
+            self._step(target, brake=True)
+        raise HardwareError("sim: the move to the first point did not end")
+
+    def execute(self, trajectory, on_sample: SampleCallback | None = None) -> None:
+        self._require(enabled=True)
+        steps = int(np.ceil(trajectory.duration / STEP - 1e-9))
+        begin = time.monotonic()
+        for k in range(1, steps + 1):
+            t = min(k * STEP, trajectory.duration)
+            self._step(trajectory.sample([t])[0][0], brake=False)
+            if on_sample is not None:
+                on_sample(t, self._position.copy())
+            if self.realtime:
+                time.sleep(max(0.0, begin + t - time.monotonic()))
+        self._velocity[:] = 0.0
+
+    def _step(self, target: np.ndarray, brake: bool) -> None:
+        """One control period towards ``target``: the velocity that reaches it at the period's
+        end, within the speed and acceleration limits (and, with ``brake``, slow enough to stop
+        there: a move to rest)."""
+        distance = target - self._position
+        wanted = reaching = distance / STEP
+        if brake:
+            stopping = np.sqrt(2.0 * np.where(distance == 0.0, 0.0, self._acceleration * np.abs(distance)))
+            wanted = np.clip(wanted, -stopping, stopping)
+        room = self._acceleration * STEP
+        velocity = np.clip(np.clip(wanted, self._velocity - room, self._velocity + room), -self._speed, self._speed)
+        self._position = np.where(velocity == reaching, target, self._position + velocity * STEP)
+        self._velocity = velocity
+
+    def positions(self) -> np.ndarray:
+        return self._position.copy()
+
+    def halt(self) -> None:
+        self._velocity[:] = 0.0
+
+    def quick_stop(self) -> None:
+        self._velocity[:] = 0.0
+        self._enabled = False
+
+    def fault_reset(self) -> None:
+        self._require(connected=True)
+
+    def close(self) -> None:
+        self._connected = self._enabled = False
+
+    def _require(self, connected: bool = False, enabled: bool = False) -> None:
+        if (connected or enabled) and not self._connected:
+            raise HardwareError("sim: not connected (use the backend as a context manager, or connect())")
+        if enabled and not self._enabled:
+            raise HardwareError("sim: the drives are not enabled (enable() first)")

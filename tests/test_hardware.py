@@ -1,0 +1,249 @@
+"""Running plans on drives: units, the hardware file, trajectories, the pre-flight check,
+the run log and the ``sim`` backend."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import redres
+from redres.exceptions import BackendNotFound, ConfigError, HardwareError, NotWithinLimits
+from redres.hardware import (AxisUnits, JointTrajectory, RunLog, SimBackend, axis_limits, bundled_hardware,
+                             check_trajectory, load_hardware, load_log, open_backend, trajectory_from_plan)
+from redres.hardware.pvt import hermite, pack_record, unpack_record
+
+from conftest import load_variant
+
+HARDWARE = bundled_hardware("3prrr")
+
+
+@pytest.fixture(scope="session")
+def robot():
+    return load_variant("3PRRR")
+
+
+@pytest.fixture(scope="session")
+def plan(robot):
+    return redres.plan(robot)
+
+
+@pytest.fixture(scope="session")
+def hardware(robot):
+    return load_hardware(HARDWARE, robot)
+
+
+# ------------------------------------------------------------------ units
+def test_rotary_axis_counts_and_rpm_by_hand():
+    theta = AxisUnits(reduction=3.5, encoder_cpt=1024)
+    # 4 * 1024 qc per motor turn, 3.5 motor turns per joint turn: 4096 * 3.5 / (2 pi) qc/rad
+    assert theta.counts_per_unit == pytest.approx(2281.6453, abs=1e-4)  # 14336 / 6.283185
+    assert theta.counts(1.0) == 2282 and theta.counts(-1.0) == -2282
+    assert theta.counts(2 * math.pi) == 14336  # one joint turn: 3.5 motor turns of 4096 qc
+    assert theta.position(14336) == pytest.approx(2 * math.pi, abs=1e-12)
+    assert theta.rpm(1.0) == pytest.approx(33.4225, abs=1e-4)  # 3.5 * 60 / (2 pi)
+    assert theta.velocity(1200 * 3.5) == pytest.approx(125.6637, abs=1e-4)  # 1200 rpm at the output
+
+
+def test_ball_screw_axis_counts_and_rpm_by_hand():
+    zeta = AxisUnits(reduction=3.5 * 2 * math.pi / 0.010, encoder_cpt=1024)
+    assert zeta.counts_per_unit == pytest.approx(1_433_600.0, rel=1e-12)  # 1433.6 qc/mm
+    assert zeta.counts(0.600) == 860_160  # the 600 mm stroke
+    assert zeta.position(1434) == pytest.approx(1434 / 1_433_600, rel=1e-12)
+    assert zeta.rpm(0.100) == pytest.approx(2100.0, rel=1e-12)  # 100 mm/s: 21 rpm per mm/s
+    assert zeta.velocity(4200.0) == pytest.approx(0.2, rel=1e-12)
+    assert zeta.counts_per_second(2100.0) == pytest.approx(143_360.0, rel=1e-12)  # 100 mm/s * 1433.6 qc/mm
+
+
+def test_direction_and_offset_both_ways():
+    zeta = AxisUnits(reduction=3.5 * 2 * math.pi / 0.010, encoder_cpt=1024, direction=-1, offset_qc=1000)
+    assert zeta.counts(0.001) == 1000 - 1434  # -1433.6 from 1000, rounded
+    assert zeta.counts(0.0) == 1000
+    assert zeta.position(1000 - 14336) == pytest.approx(0.010, rel=1e-12)
+    assert zeta.rpm(0.1) == pytest.approx(-2100.0, rel=1e-12)
+    assert zeta.velocity(-2100.0) == pytest.approx(0.1, rel=1e-12)
+    x = np.linspace(-0.25, 0.25, 101)
+    assert np.abs(zeta.position(zeta.counts(x)) - x).max() <= 0.5 / 1_433_600 + 1e-15  # half a count
+
+
+def test_pvt_record_layout():
+    data = pack_record(-860_160, -4200, 10)
+    assert len(data) == 8 and data[7] == 10
+    assert data[0:4] == (-860_160).to_bytes(4, "little", signed=True)
+    assert data[4:7] == (-4200 & 0xFFFFFF).to_bytes(3, "little")
+    assert unpack_record(data) == (-860_160, -4200, 10)
+    assert int.from_bytes(data, "little") >> 56 == 10  # MSB to LSB: time | velocity | position
+    with pytest.raises(ValueError):
+        pack_record(0, 2**23, 10)
+
+
+def test_hermite_meets_its_ends_and_a_cubic():
+    p, v, a = hermite(1.0, 2.0, 3.0, -1.0, 0.5, np.array([0.0, 0.5]))
+    assert np.allclose(p, [1.0, 3.0]) and np.allclose(v, [2.0, -1.0])
+    cubic = np.polynomial.Polynomial([1.0, -2.0, 0.5, 3.0])  # reproduced exactly from its ends
+    s = np.linspace(0.0, 0.7, 9)
+    p, v, a = hermite(cubic(0.0), cubic.deriv()(0.0), cubic(0.7), cubic.deriv()(0.7), 0.7, s)
+    assert np.allclose(p, cubic(s)) and np.allclose(v, cubic.deriv()(s)) and np.allclose(a, cubic.deriv(2)(s))
+
+
+# ------------------------------------------------------------------ the hardware file
+def test_bundled_hardware_file(robot, hardware):
+    assert [a.actuator for a in hardware.axes] == robot.actuated_names
+    assert [a.node_id for a in hardware.axes] == [1, 2, 3, 4, 5, 6]
+    assert hardware.axes[3].units.counts(0.001) == 1434  # 1433.6 qc/mm through the description's reduction
+
+
+def test_hardware_file_of_a_variant_with_locked_carriages():
+    three_rrr = load_variant("3RRR")
+    hardware = load_hardware(HARDWARE, three_rrr)
+    assert [a.actuator for a in hardware.axes] == ["theta_1", "theta_2", "theta_3"]
+
+
+def _edited(tmp_path, old: str, new: str):
+    path = tmp_path / "hardware.toml"
+    text = HARDWARE.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('actuator = "zeta_3"', 'actuator = "zeta_9"', "no actuator 'zeta_9'"),
+    ("node_id = 6", "node_id = 5", "node_id 5 is also the drive of 'zeta_2'"),
+    ('actuator = "zeta_3"', 'actuator = "zeta_2"', "'zeta_2' has two drives"),
+    ("node_id = 6", "node_id = 100", "is the host's"),
+    ("lead_m = 0.010\n", "lead_m = 0.005\n", "mechanicalReduction is 2199.11"),
+    ("encoder_cpt = 1024           # 1433.6", "encoder_count = 1024  # 1433.6", "unknown keys ['encoder_count']"),
+    ("direction = 1\noffset_qc = 0\nmax_velocity_rpm = 4500      # 0.214", "direction = 2\noffset_qc = 0\n"
+     "max_velocity_rpm = 4500      # 0.214", "direction must be 1 or -1"),
+    ("record_period_ms = 10", "record_period_ms = 300", "record_period_ms must be in [1, 255]"),
+])
+def test_hardware_file_errors_name_the_fault(tmp_path, robot, old, new, message):
+    path = _edited(tmp_path, old, new)
+    with pytest.raises(ConfigError) as error:
+        load_hardware(path, robot)
+    assert message in str(error.value) and str(path) in str(error.value)
+
+
+def test_hardware_file_without_an_actuators_drive(tmp_path, robot):
+    text = HARDWARE.read_text()
+    path = tmp_path / "hardware.toml"
+    path.write_text(text[:text.rindex("[[axis]]")])
+    with pytest.raises(ConfigError, match=r"no \[\[axis\]\] for actuators \['zeta_3'\]"):
+        load_hardware(path, robot)
+
+
+# ------------------------------------------------------------------ trajectories and the pre-flight check
+def test_trajectory_knots_are_plan_samples_and_cubics_follow_the_plan(plan):
+    trajectory = trajectory_from_plan(plan, 0.010)
+    assert trajectory.t[1] == pytest.approx(0.010) and trajectory.duration == pytest.approx(plan.t[-1])
+    knots = np.searchsorted(plan.t, trajectory.t - 1e-12)
+    assert np.array_equal(trajectory.position, plan.actuated[knots])
+    between = trajectory.sample(plan.t)[0]  # every plan sample, most of them between knots
+    assert np.abs(between - plan.actuated).max() < 2e-6  # [m, rad]
+    velocity = np.gradient(plan.actuated, plan.t, axis=0)  # first order, independent of the knots
+    assert np.abs(trajectory.sample(plan.t)[1] - velocity).max() < 0.02
+
+
+def test_plan_passes_the_pre_flight_check(robot, plan, hardware):
+    check_trajectory(trajectory_from_plan(plan, 0.010), axis_limits(robot, hardware), hardware)
+
+
+def _faster(trajectory, factor):
+    return JointTrajectory(t=trajectory.t / factor, position=trajectory.position,
+                           velocity=trajectory.velocity * factor, names=trajectory.names)
+
+
+def test_pre_flight_refuses_a_plan_beyond_a_speed_limit(robot, plan, hardware):
+    trajectory = trajectory_from_plan(plan, 0.010)
+    with pytest.raises(NotWithinLimits) as error:  # twice as fast: zeta_1 at 0.4 m/s
+        check_trajectory(_faster(trajectory, 2.0), axis_limits(robot, hardware), hardware)
+    assert error.value.joint == "zeta_1" and "velocity" in str(error.value) and "m/s" in str(error.value)
+    fastest = np.argmax(np.abs(trajectory.velocity[:, 3]) > 0.1)  # the first knot past half the limit
+    assert error.value.time == pytest.approx(trajectory.t[fastest] / 2.0, abs=0.01)
+
+
+def test_pre_flight_refuses_positions_and_accelerations(robot, plan, hardware):
+    trajectory = trajectory_from_plan(plan, 0.010)
+    limits = axis_limits(robot, hardware)
+    shifted = trajectory.position.copy()
+    shifted[:, 5] += 0.25 - shifted[:, 5].max()  # zeta_3 reaches 0.25 m, past its 0.2492 m stroke
+    moved = JointTrajectory(trajectory.t, shifted, trajectory.velocity, trajectory.names)
+    with pytest.raises(NotWithinLimits, match=r"zeta_3: position 0\.249\d* m at .* outside its limits "
+                       r"\[-0\.2492, 0\.2492\] m") as error:
+        check_trajectory(moved, limits, hardware)
+    first = trajectory.t[np.argmax(shifted[:, 5] > 0.2492)]  # the first knot past the stroke
+    assert first - 0.010 <= error.value.time <= first
+    fast = dataclasses.replace(limits, velocity=limits.velocity * 10, drive_velocity=limits.drive_velocity * 10)
+    with pytest.raises(NotWithinLimits, match="zeta_1: acceleration"):  # 1.25 times faster: 0.83 * 1.56 m/s^2
+        check_trajectory(_faster(trajectory, 1.25), fast, hardware)
+
+
+def test_pre_flight_refuses_records_the_drives_cannot_carry(robot, plan, hardware):
+    limits = axis_limits(robot, hardware)
+    with pytest.raises(NotWithinLimits, match="not a whole millisecond"):  # 10 ms knots / 0.8 = 12.5 ms
+        check_trajectory(_faster(trajectory_from_plan(plan, 0.010), 0.8), limits, hardware)
+    with pytest.raises(NotWithinLimits, match="spans 300 ms"):
+        check_trajectory(trajectory_from_plan(plan, 0.300), limits, hardware)
+
+
+# ------------------------------------------------------------------ the run log and the backends
+def test_run_log_written_whole_and_read_back(tmp_path):
+    log = RunLog(["a", "b"])
+    for k in range(5):
+        log.add(0.01 * k, [k, -k], [k + 0.5, -k])
+    path = log.save(tmp_path / "run.npz", {"outcome": "completed"})
+    arrays, names, meta = load_log(path)
+    assert names == ["a", "b"] and meta == {"outcome": "completed"}
+    assert np.allclose(arrays["t"], 0.01 * np.arange(5)) and arrays["measured"][3].tolist() == [3.5, -3.0]
+    assert [p.name for p in tmp_path.iterdir()] == ["run.npz"]  # no temporary file left
+    with pytest.raises(HardwareError, match="cannot write the run log"):
+        log.save(tmp_path / "missing" / "run.npz", {})
+
+
+def test_sim_backend_runs_the_plan(robot, plan, hardware):
+    trajectory = trajectory_from_plan(plan, 0.010)
+    limits = axis_limits(robot, hardware)
+    samples = []
+    with open_backend("sim", trajectory.names) as drives:
+        drives.configure(limits)
+        drives.enable()
+        drives.move_to(trajectory.position[0])
+        assert np.array_equal(drives.positions(), plan.actuated[0])
+        drives.execute(trajectory, lambda t, measured: samples.append((t, measured)))
+        final = drives.positions()
+    t = np.array([s[0] for s in samples])
+    measured = np.array([s[1] for s in samples])
+    assert np.all(np.diff(t) > 0) and t[-1] == pytest.approx(plan.t[-1])
+    assert np.abs(measured - trajectory.sample(t)[0]).max() < 1e-6
+    assert np.array_equal(final, plan.actuated[-1])
+
+
+def test_sim_backend_keeps_to_its_limits_and_stops_on_exit(robot, plan, hardware):
+    limits = axis_limits(robot, hardware)
+    drives = SimBackend(robot.actuated_names)
+    halts = []
+    drives.halt = lambda: halts.append(True)  # what the context manager calls on the way out
+    with pytest.raises(RuntimeError):
+        with drives:
+            drives.configure(limits)
+            drives.enable()
+            start = drives.positions()
+            target = start + np.r_[1.0, 0, 0, 0.1, 0, 0]
+            trace = [start]
+            while not np.allclose(drives.positions(), target, atol=1e-12):
+                drives._step(target, brake=True)
+                trace.append(drives.positions())
+            raise RuntimeError("stop")
+    assert halts == [True]
+    speed = np.abs(np.diff(trace, axis=0)) / 1e-3
+    assert np.all(speed <= limits.drive_velocity + 1e-9) and speed[:, 3].max() > 0.9 * limits.drive_velocity[3]
+    acceleration = np.abs(np.diff(speed, axis=0)) / 1e-3
+    assert np.all(acceleration <= limits.acceleration * (1 + 1e-9))
+
+
+def test_unknown_backend():
+    with pytest.raises(BackendNotFound, match="known: sim"):
+        open_backend("ethercat", ["a"])
