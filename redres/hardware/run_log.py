@@ -54,10 +54,8 @@ class RunLog:
         path = Path(path)
         arrays = dict(self.arrays(), actuated_names=np.array(self.names, dtype=str),
                       meta=np.array(json.dumps(meta, sort_keys=True)))
-        try:
-            write_npz_atomically(path, arrays)
-        except OSError as error:
-            raise HardwareError(f"{path}: cannot write the run log in folder {path.parent}: {error.strerror}") from None
+        write_npz_atomically(path, arrays, lambda error: HardwareError(
+            f"{path}: cannot write the run log in folder {path.parent}: {error.strerror}"))
         return path
 
 

@@ -11,6 +11,7 @@ import json
 import os
 import secrets
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -68,10 +69,8 @@ class Plan:
         arrays["actuated_names"] = np.array(self.actuated_names, dtype=str)
         meta = dict(self.meta, format=FORMAT, format_version=FORMAT_VERSION)
         arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
-        try:
-            write_npz_atomically(path, arrays)
-        except OSError as error:
-            raise PlanFileError(f"{path}: cannot write in folder {path.parent}: {error.strerror}") from None
+        write_npz_atomically(path, arrays, lambda error: PlanFileError(
+            f"{path}: cannot write in folder {path.parent}: {error.strerror}"))
         return path
 
     @classmethod
@@ -107,14 +106,21 @@ class Plan:
         return cls(**values)
 
 
-def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray]) -> None:
+def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray],
+                         unwritable: Callable[[OSError], Exception]) -> None:
     """Write ``arrays`` as an ``.npz`` at ``path``: into a new file beside it, flushed, then
     renamed over it, so that a reader sees the old file or the whole new one.
 
+    Args:
+        unwritable: Makes the error to raise when the folder cannot be written.
+
     Raises:
-        OSError: The folder cannot be written (nothing is left behind).
+        OSError: Writing failed (nothing is left behind).
     """
-    descriptor, temporary = _new_file_beside(path)
+    try:
+        descriptor, temporary = _new_file_beside(path)
+    except OSError as error:
+        raise unwritable(error) from None
     try:
         with os.fdopen(descriptor, "wb") as stream:
             np.savez(stream, **arrays)
