@@ -123,3 +123,7 @@ class DriveFault(HardwareError):
     def __init__(self, message: str, axis: str | None = None, time: float | None = None):
         self.axis, self.time = axis, time
         super().__init__(message)
+
+
+class ViewerError(RedresError):
+    """The viewer could not start its meshcat server, or write its page."""

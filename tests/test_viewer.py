@@ -14,7 +14,6 @@ from lxml import etree
 import redres
 from redres import viewer
 
-pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
@@ -107,6 +106,7 @@ def _urdf_boxes(urdf: str) -> list[tuple[float, ...]]:
                   for box in root.iterfind("link/visual/geometry/box"))
 
 
+@pytest.mark.slow  # plans the 3PRRR (numba compiles on a fresh machine)
 def test_scene_holds_the_geometry_and_playback_closes_the_loops(prrr, prrr_plan, server):
     recorder = Recorder(server.visualizer)
     scenes = viewer.show(server, prrr, prrr_plan, speed=2.0)
@@ -148,6 +148,7 @@ def test_the_loop_check_sees_an_open_loop(prrr, server):
     assert gaps[0, 0] > 0.01 and gaps[1:].max() < 1e-9
 
 
+@pytest.mark.slow  # plans the 3PRRR (numba compiles on a fresh machine)
 def test_animation_frames_close_the_loops(prrr, prrr_plan, server):
     scene = viewer.RobotScene(prrr, server.visualizer)
     trajectory = viewer.Trajectory.from_plan(prrr_plan)

@@ -14,6 +14,7 @@ import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -108,7 +109,13 @@ class Plan:
 
 def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray],
                          unwritable: Callable[[OSError], Exception]) -> None:
-    """Write ``arrays`` as an ``.npz`` at ``path``: into a new file beside it, flushed, then
+    """Write ``arrays`` as an ``.npz`` at ``path`` atomically (see :func:`write_atomically`)."""
+    write_atomically(path, lambda stream: np.savez(stream, **arrays), unwritable)
+
+
+def write_atomically(path: Path, write: Callable[[BinaryIO], object],
+                     unwritable: Callable[[OSError], Exception]) -> None:
+    """Write a file at ``path`` by ``write(stream)``: into a new file beside it, flushed, then
     renamed over it, so that a reader sees the old file or the whole new one.
 
     Args:
@@ -123,7 +130,7 @@ def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray],
         raise unwritable(error) from None
     try:
         with os.fdopen(descriptor, "wb") as stream:
-            np.savez(stream, **arrays)
+            write(stream)
             stream.flush()
             os.fsync(stream.fileno())
         os.replace(temporary, path)

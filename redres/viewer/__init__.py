@@ -10,11 +10,12 @@ Example:
     ...     viewer.write_html(server.visualizer, "plan.html")
 """
 
+from ..exceptions import ViewerError
 from .colormap import condition_color
 from .page import write_html
 from .playback import Trajectory, animation, play
 from .scene import RobotScene
-from .server import ViewerError, ViewerServer
+from .server import ViewerServer
 from .view import check_plan, show
 
 __all__ = ["RobotScene", "Trajectory", "ViewerError", "ViewerServer", "animation", "check_plan", "condition_color",

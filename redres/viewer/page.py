@@ -11,8 +11,8 @@ from pathlib import Path
 
 import meshcat
 
-from ..exceptions import RedresError
-from ..planning.plan_file import _new_file_beside
+from ..exceptions import ViewerError
+from ..planning.plan_file import write_atomically
 
 
 def write_html(visualizer: meshcat.Visualizer, path: str | os.PathLike) -> Path:
@@ -21,23 +21,12 @@ def write_html(visualizer: meshcat.Visualizer, path: str | os.PathLike) -> Path:
     Written atomically (a temporary file beside it, then renamed).
 
     Raises:
-        RedresError: The folder does not exist or cannot be written.
+        ViewerError: The folder does not exist or cannot be written.
     """
     path = Path(path)
     if not path.parent.is_dir():
-        raise RedresError(f"{path}: folder {path.parent} does not exist")
+        raise ViewerError(f"{path}: folder {path.parent} does not exist")
     html = visualizer.static_html().encode("utf-8")
-    try:
-        descriptor, temporary = _new_file_beside(path)
-    except OSError as error:
-        raise RedresError(f"{path}: cannot write in folder {path.parent}: {error.strerror}") from None
-    try:
-        with os.fdopen(descriptor, "wb") as stream:
-            stream.write(html)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    write_atomically(path, lambda stream: stream.write(html), lambda error: ViewerError(
+        f"{path}: cannot write in folder {path.parent}: {error.strerror}"))
     return path

@@ -16,13 +16,9 @@ import time
 
 import meshcat
 
-from ..exceptions import RedresError
+from ..exceptions import ViewerError
 
 START_TIMEOUT = 30.0  # [s] for the server to print its URLs
-
-
-class ViewerError(RedresError):
-    """The meshcat server could not be started or answered wrongly."""
 
 
 class _Command:
