@@ -49,7 +49,7 @@ def main() -> None:
     parser.add_argument("--variants", nargs="*", default=list(VARIANTS))
     args = parser.parse_args()
     keep_freed_memory()
-    flow = importlib.import_module("redres.redundancy.gradient_projection")._Flow
+    flow = importlib.import_module("redres.redundancy.flow").Flow
     counts: Counter = Counter()
     _counted(flow, "solve", counts, lambda self, zeta, *a, with_hessians=False, **k: len(zeta))
     _counted(flow, "hessians", counts, lambda self, q, gradients: len(q))

@@ -16,18 +16,22 @@ class Registry(Generic[T]):
     Args:
         kind: What the registry holds, used in error messages ("cost").
         not_found: Exception class raised by :meth:`get` for an unknown name.
+        name_attribute: The attribute of a registered object that :meth:`register` sets to its
+            name (so that the name is written once, in the decorator), or None.
     """
 
-    def __init__(self, kind: str, not_found: type[RedresError] = RedresError):
+    def __init__(self, kind: str, not_found: type[RedresError] = RedresError, name_attribute: str | None = None):
         self.kind = kind
         self._not_found = not_found
+        self._name_attribute = name_attribute
         self._entries: dict[str, T] = {}
 
     def register(self, name: str) -> Callable[[T], T]:
-        """Decorator that registers an object under ``name``.
+        """Decorator that registers an object under ``name`` (and sets its name attribute, if any).
 
         Raises:
-            ValueError: If ``name`` is taken or not a snake_case identifier.
+            ValueError: If ``name`` is taken or not a snake_case identifier, or the object is
+                registered under another name.
         """
         if not name.isidentifier() or name != name.lower():
             raise ValueError(f"{self.kind} name {name!r} must be a snake_case identifier")
@@ -35,6 +39,11 @@ class Registry(Generic[T]):
         def decorate(obj: T) -> T:
             if name in self._entries and self._entries[name] is not obj:
                 raise ValueError(f"a {self.kind} named {name!r} is already registered")
+            others = [key for key, entry in self._entries.items() if entry is obj and key != name]
+            if others:
+                raise ValueError(f"this {self.kind} is already registered as {others[0]!r}")
+            if self._name_attribute is not None:
+                setattr(obj, self._name_attribute, name)
             self._entries[name] = obj
             return obj
 

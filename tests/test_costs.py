@@ -51,6 +51,11 @@ def _cases(robot, count: int, seed: int):
     return cases
 
 
+@pytest.mark.parametrize("name", COSTS.available())
+def test_a_registered_cost_bears_its_registry_name(name):
+    assert COSTS.get(name).name == name
+
+
 @pytest.mark.parametrize("variant", REDUNDANT_VARIANTS)
 @pytest.mark.parametrize("name", COSTS.available())
 def test_gradient_matches_finite_differences(variant, name):
@@ -126,12 +131,13 @@ def test_user_cost_registers_by_name_and_is_used():
     robot = load_variant("3PRRR")
 
     class CentredCarriages(Cost):
-        name = "test_centred_carriages"
-
         def evaluate(self, points):
             return -np.sum(points.redundant**2, axis=1), -2.0 * points.redundant
 
     COSTS.register("test_centred_carriages")(CentredCarriages)
+    assert CentredCarriages(robot).name == "test_centred_carriages"  # the name, given once, in the decorator
+    with pytest.raises(ValueError, match="already registered as 'test_centred_carriages'"):
+        COSTS.register("test_other_name")(CentredCarriages)
     q = robot.inverse_kinematics([0.0, 0.0, 0.0], [0.1, 0.0, -0.1])
     value, gradient = _at(build_cost(robot, {"test_centred_carriages": 2.0}), robot, q)
     assert value == pytest.approx(-0.04)

@@ -171,14 +171,14 @@ def test_prrr_2rrr_pick_and_place_solves_bdf4_through_the_carriage_jump():
 
 
 def test_secant_update_is_symmetric_and_meets_the_secant_equation():
-    from redres.redundancy.gradient_projection import _secant_update
+    from redres.redundancy.bdf import secant_update
 
     rng = np.random.default_rng(2)
     hessians = rng.standard_normal((5, 3, 3))
     hessians = hessians + np.swapaxes(hessians, 1, 2)
     step, change = rng.standard_normal((5, 3)), rng.standard_normal((5, 3))
     step[4] = 0.0  # no step: no information, no change
-    updated = _secant_update(hessians, step, change)
+    updated = secant_update(hessians, step, change)
     np.testing.assert_allclose(updated, np.swapaxes(updated, 1, 2), atol=1e-12)
     np.testing.assert_allclose(np.einsum("kij,kj->ki", updated[:4], step[:4]), change[:4], atol=1e-12)
     np.testing.assert_array_equal(updated[4], hessians[4])

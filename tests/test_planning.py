@@ -244,7 +244,6 @@ def test_config_imports_a_module_that_registers_a_cost(tmp_path, monkeypatch):
         "from redres.costs import COSTS, Cost\n"
         "@COSTS.register('lab_centred')\n"
         "class Centred(Cost):\n"
-        "    name = 'lab_centred'\n"
         "    def evaluate(self, points):\n"
         "        return -(points.redundant**2).sum(axis=1), -2.0 * points.redundant\n")
     monkeypatch.syspath_prepend(str(tmp_path))

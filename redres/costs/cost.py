@@ -24,8 +24,8 @@ from ..model.robot_model import RobotModel
 from ..registry import Registry
 from .point import KinematicPoints
 
-COSTS: Registry[type["Cost"]] = Registry("cost", CostNotFound)
-"""Registered cost classes by name."""
+COSTS: Registry[type["Cost"]] = Registry("cost", CostNotFound, name_attribute="name")
+"""Registered cost classes by name; registering a class sets its ``name``."""
 
 
 class Cost(ABC):
@@ -40,6 +40,7 @@ class Cost(ABC):
     """
 
     name = "cost"
+    """The cost's name: set by ``@COSTS.register(name)``."""
 
     def __init__(self, robot: RobotModel, **options):
         if options:

@@ -36,8 +36,6 @@ differentiable (a ridge, which maximising H1, the isotropy of J, tends to seek).
 class JacobianIsotropy(Cost):
     """H1: minus the largest singular value of J over the product of the others."""
 
-    name = "jacobian_isotropy"
-
     def evaluate(self, points: KinematicPoints) -> tuple[np.ndarray, np.ndarray]:
         return _isotropy(np.ascontiguousarray(points.jacobian), np.ascontiguousarray(points.jacobian_derivatives))
 

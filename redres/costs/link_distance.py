@@ -23,8 +23,6 @@ from .point import KinematicPoints
 class LinkDistance(Cost):
     """H2: minus the squared deviations [m^2] of the declared frame distances."""
 
-    name = "link_distance"
-
     def __init__(self, robot: RobotModel):
         super().__init__(robot)
         pairs = robot.description.distances

@@ -21,8 +21,6 @@ from .point import KinematicPoints
 class StrokeBarrier(Cost):
     """H3: inverse-distance barrier at the redundant joints' limits [1/m or 1/rad]."""
 
-    name = "stroke_barrier"
-
     def __init__(self, robot: RobotModel):
         super().__init__(robot)
         self.lower = robot.lower[robot.redundant_q]

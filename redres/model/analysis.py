@@ -23,7 +23,7 @@ from ..exceptions import ClosureNotSatisfied, DescriptionError, JointNotFound, M
 from . import newton
 from .closure import LoopConstraint
 from .description import RobotDescription
-from .equations import TASK_COORDINATES, ClosureEquations
+from .equations import TASK_COORDINATES
 from .kinematics_data import KinematicsData
 
 _RANK_SAMPLES = 4

@@ -21,8 +21,11 @@ with the same leading shape: a whole trajectory is evaluated at once, in numpy
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
+from ..exceptions import ConfigError
 from . import analysis, differential, inverse_kinematics
 from .analysis import Mobility, ModeBlock
 from .description import RobotDescription
@@ -118,6 +121,19 @@ class RobotModel:
         configurations, single = batch(q)
         values = self.equations.task_terms(self.data.states(configurations))[0]
         return values[0] if single else values
+
+    def check_task_coordinates(self, coordinates: Sequence[str], task: str) -> None:
+        """Check that a task's coordinates are this robot's task coordinates, in their order.
+
+        Args:
+            coordinates: The task's coordinate names. task: The task's name, for the message.
+
+        Raises:
+            ConfigError: They differ (naming both).
+        """
+        if tuple(coordinates) != tuple(self.task_coordinates):
+            raise ConfigError(f"task {task!r} has coordinates {list(coordinates)} but robot "
+                              f"{self.name!r} has {self.task_coordinates}")
 
     def actuated(self, q: np.ndarray) -> np.ndarray:
         """Actuated joint values at ``q`` in ``actuated_names`` order [m or rad], shape (..., actuators)."""

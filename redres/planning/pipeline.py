@@ -113,9 +113,7 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
     if not isinstance(task, Task) or not isinstance(config, PlanningConfig):
         raise ConfigError(f"plan: expected a Task (or its file) and a PlanningConfig (or its file), got "
                           f"{type(task).__name__} and {type(config).__name__}")
-    if tuple(task.coordinates) != tuple(robot.task_coordinates):
-        raise ConfigError(f"task {task.name!r} has coordinates {list(task.coordinates)} but robot "
-                          f"{robot.name!r} has {robot.task_coordinates}")
+    robot.check_task_coordinates(task.coordinates, task.name)
     n, nr = task.stages, len(robot.redundant_names)
     weights = Weights(**{**Weights.paper().__dict__, **config.smoothing})
     limits = _limits(robot, config)
