@@ -23,7 +23,7 @@ from ..redundancy import gradient_projection
 from ..smoothing import Limits, Weights, smooth
 from ..tasks import Task, load_task
 from .config import PlanningConfig, load_config
-from .plan_file import Plan
+from .plan_file import Plan, array_units, configuration_columns
 
 LOOP_TOLERANCE = 1e-9
 """Largest loop-closure residual [m] accepted in a plan."""
@@ -172,8 +172,9 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
             "error": reference.error, "residual": reference.residual},
         "smoothing": smoothing_meta, "loop_residual": residual, "timing": watch.timing,
         "compiling": watch.compiling,
-        "config_source": config.source,
+        "config_source": config.source, "units": array_units(robot),
     }
     return Plan(t=task.time, pose=task.poses, zeta_ref=zeta_ref, zeta=zeta, zeta_vel=velocity,
                 zeta_acc=acceleration, jerk=jerk, actuated=path[:, robot.actuated_q],
-                actuated_names=list(robot.actuated_names), q=path, type2=type2, det_a=det_a, meta=meta)
+                actuated_names=list(robot.actuated_names), q=path, type2=type2, det_a=det_a,
+                q_names=configuration_columns(robot.model)[0], meta=meta)

@@ -2,7 +2,9 @@
 
 A plan is written atomically (a temporary file in the same folder, flushed, then
 renamed), so a reader never sees half a plan; the file gets the permissions of any new
-file (0666 less the umask).
+file (0666 less the umask). The meta names the unit of every array (``meta["units"]``)
+and holds no absolute path: a source file beneath the plan's folder is recorded relative
+to it, any other by its name alone.
 """
 
 from __future__ import annotations
@@ -14,14 +16,24 @@ import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import BinaryIO
+from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
 
 from ..exceptions import PlanFileError
+from ..model.task_coordinates import ANGULAR_COORDINATES
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+
+    from ..model.robot_model import RobotModel
 
 FORMAT = "redres-plan"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""2: ``q_names``, ``meta["units"]``, source paths relative or names only."""
+
+SOURCE_KEYS = ("task_source", "config_source")
+"""Meta entries that name files."""
 
 
 @dataclass
@@ -36,11 +48,12 @@ class Plan:
         jerk: Jerk of the redundant joints, (n, Nr).
         actuated: All actuated joint values, (n+1, actuators), order ``actuated_names``.
         actuated_names: Names of the actuated joints.
-        q: Configurations, (n+1, nq).
+        q: Configurations, (n+1, nq), columns named by ``q_names``.
         type2: Inverse condition number of A along the plan (0 at a type-II singularity), (n+1,).
         det_a: det A along the plan, (n+1,).
+        q_names: Names of the columns of ``q`` (see :func:`configuration_columns`).
         meta: robot, variant, task, dt, weights, limits, working mode, version, the gradient
-            projection's accuracy and knots, timing...
+            projection's accuracy and knots, timing, the units of every array (``units``)...
     """
 
     t: np.ndarray
@@ -55,6 +68,7 @@ class Plan:
     q: np.ndarray
     type2: np.ndarray
     det_a: np.ndarray
+    q_names: list[str]
     meta: dict = field(default_factory=dict)
 
     def save(self, path: str | os.PathLike) -> Path:
@@ -66,9 +80,15 @@ class Plan:
         path = Path(path)
         if not path.parent.is_dir():
             raise PlanFileError(f"{path}: folder {path.parent} does not exist")
-        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("meta", "actuated_names")}
-        arrays["actuated_names"] = np.array(self.actuated_names, dtype=str)
+        if len(self.q_names) != self.q.shape[1]:
+            raise PlanFileError(f"{path}: {len(self.q_names)} q_names for the {self.q.shape[1]} columns of q")
+        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("meta",) + _NAME_LISTS}
+        for name in _NAME_LISTS:
+            arrays[name] = np.array(getattr(self, name), dtype=str)
         meta = dict(self.meta, format=FORMAT, format_version=FORMAT_VERSION)
+        for key in SOURCE_KEYS:
+            if meta.get(key) is not None:
+                meta[key] = _portable(Path(meta[key]), path.parent)
         arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
         write_npz_atomically(path, arrays, lambda error: PlanFileError(
             f"{path}: cannot write in folder {path.parent}: {error.strerror}"))
@@ -102,7 +122,8 @@ class Plan:
         if meta.get("format") != FORMAT:
             raise PlanFileError(f"{path}: meta does not say format={FORMAT!r}")
         values = {name: contents[name] for name in names}
-        values["actuated_names"] = [str(n) for n in contents["actuated_names"]]
+        for name in _NAME_LISTS:
+            values[name] = [str(n) for n in contents[name]]
         values["meta"] = meta
         return cls(**values)
 
@@ -137,6 +158,68 @@ def write_atomically(path: Path, write: Callable[[BinaryIO], object],
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+
+
+_NAME_LISTS = ("actuated_names", "q_names")
+"""Fields that are lists of names (stored as string arrays)."""
+
+
+def _portable(source: Path, folder: Path) -> str:
+    """``source`` relative to ``folder`` where it lies beneath it, else its name alone."""
+    try:
+        return Path(os.path.abspath(source)).relative_to(os.path.abspath(folder)).as_posix()
+    except ValueError:
+        return source.name
+
+
+def _joint_unit(joint: "pin.JointModel") -> str:
+    """Unit of a joint's coordinates: m for a prismatic joint, rad for any other."""
+    shortname = joint.shortname()
+    return "m" if shortname.startswith("JointModelP") and not shortname.startswith("JointModelPlanar") else "rad"
+
+
+def configuration_columns(model: "pin.Model") -> tuple[list[str], list[str]]:
+    """Names and units of the columns of a configuration q of ``model``.
+
+    A 1-DOF joint's column is its name, in m (prismatic) or rad; a continuous joint's two
+    columns are ``<name>.cos`` and ``<name>.sin``, unitless; any other joint's columns are
+    ``<name>.0``, ``<name>.1``... in its own unit (rad; unitless for a quaternion's).
+    """
+    names: list[str] = []
+    units: list[str] = []
+    for index in range(1, model.njoints):
+        joint, name = model.joints[index], model.names[index]
+        if joint.nq == 1:
+            names.append(name)
+            units.append(_joint_unit(joint))
+        elif joint.nq == 2 and joint.nv == 1:
+            names += [f"{name}.cos", f"{name}.sin"]
+            units += ["1", "1"]
+        else:
+            names += [f"{name}.{k}" for k in range(joint.nq)]
+            units += [_joint_unit(joint) if joint.nq == joint.nv else "1"] * joint.nq
+    return names, units
+
+
+def array_units(robot: "RobotModel") -> dict:
+    """The unit of every array of a plan of ``robot`` (a list: per column), and of its limits."""
+    joint_units = {robot.model.names[i]: _joint_unit(robot.model.joints[i]) for i in range(1, robot.model.njoints)}
+    redundant = [joint_units[name] for name in robot.redundant_names]
+
+    def rate(order: str) -> list[str]:
+        return [f"{unit}/{order}" for unit in redundant]
+
+    return {
+        "t": "s",
+        "pose": ["rad" if name in ANGULAR_COORDINATES else "m" for name in robot.task_coordinates],
+        "zeta_ref": redundant, "zeta": redundant, "zeta_vel": rate("s"), "zeta_acc": rate("s^2"),
+        "jerk": rate("s^3"),
+        "actuated": [joint_units[name] for name in robot.actuated_names],
+        "q": configuration_columns(robot.model)[1],
+        "type2": "1",
+        "det_a": "arbitrary scale: its sign tells the side of a type-II singularity",
+        "limits": {"position": redundant, "velocity": rate("s"), "acceleration": rate("s^2"), "jerk": rate("s^3")},
+    }
 
 
 def _new_file_beside(path: Path) -> tuple[int, Path]:
