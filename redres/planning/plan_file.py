@@ -16,7 +16,7 @@ import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 
@@ -95,7 +95,7 @@ class Plan:
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "Plan":
+    def load(cls, path: str | os.PathLike) -> Plan:
         """Read a plan written by :meth:`save`.
 
         Raises:
@@ -128,7 +128,7 @@ class Plan:
         return cls(**values)
 
 
-def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray],
+def write_npz_atomically(path: Path, arrays: dict[str, Any],
                          unwritable: Callable[[OSError], Exception]) -> None:
     """Write ``arrays`` as an ``.npz`` at ``path`` atomically (see :func:`write_atomically`)."""
     write_atomically(path, lambda stream: np.savez(stream, **arrays), unwritable)
@@ -172,13 +172,13 @@ def _portable(source: Path, folder: Path) -> str:
         return source.name
 
 
-def _joint_unit(joint: "pin.JointModel") -> str:
+def _joint_unit(joint: pin.JointModel) -> str:
     """Unit of a joint's coordinates: m for a prismatic joint, rad for any other."""
     shortname = joint.shortname()
     return "m" if shortname.startswith("JointModelP") and not shortname.startswith("JointModelPlanar") else "rad"
 
 
-def configuration_columns(model: "pin.Model") -> tuple[list[str], list[str]]:
+def configuration_columns(model: pin.Model) -> tuple[list[str], list[str]]:
     """Names and units of the columns of a configuration q of ``model``.
 
     A 1-DOF joint's column is its name, in m (prismatic) or rad; a continuous joint's two
@@ -201,7 +201,7 @@ def configuration_columns(model: "pin.Model") -> tuple[list[str], list[str]]:
     return names, units
 
 
-def array_units(robot: "RobotModel") -> dict:
+def array_units(robot: RobotModel) -> dict:
     """The unit of every array of a plan of ``robot`` (a list: per column), and of its limits."""
     joint_units = {robot.model.names[i]: _joint_unit(robot.model.joints[i]) for i in range(1, robot.model.njoints)}
     redundant = [joint_units[name] for name in robot.redundant_names]
