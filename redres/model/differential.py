@@ -1,7 +1,7 @@
 r"""Differential maps of a closed chain: singularity matrices, the Jacobian J, tangent maps and
 their derivatives along the redundant joints.
 
-The singularity matrices of DESIGN.md: with the constraint Jacobian split into end-effector,
+The singularity matrices (docs/methods.md): with the constraint Jacobian split into end-effector,
 actuated and passive columns and :math:`N` an orthonormal basis of the left null space of the
 passive block, :math:`A = N^T K_x`, :math:`B = -N^T K_a` and :math:`J = A^{-1} B` (so that
 :math:`A \dot X = B \dot\Theta`). The inverse kinematics' tangent maps

@@ -7,7 +7,7 @@
   loops cut at the platform joints C_i and declared with <constraint> elements
   (the shape proposed in ros/urdfdom PR #264). SI units throughout.
 
-  Geometry (redres DESIGN.md, "3PRRR geometry"; dimensions: paper, Table 1):
+  Geometry (redres docs/methods.md, "The 3PRRR's geometry"; dimensions: paper, Table 1):
     u(phi) = (cos phi, sin phi), gamma_i = 0, 2pi/3, 4pi/3,
     G_i = a u(gamma_i + pi/2)             guide centre        (link guide_i)
     A_i = G_i + zeta_i u(gamma_i)         carriage joint      (joint zeta_i)
