@@ -215,7 +215,7 @@ def _command_plan(args: argparse.Namespace) -> None:
     if args.plots:
         from .plots import plot_plan
 
-        for path in plot_plan(result, Path(args.plots)):
+        for path in plot_plan(result, Path(args.plots), robot.actuated_units):
             print(f"  wrote {path}")
 
 
@@ -227,11 +227,13 @@ def _command_compare(args: argparse.Namespace) -> None:
     _check_input_file("--config", args.config)
     _check_output_folder("--out", args.out)
     _check_plotting("compare")
-    from .plots import compare_variants
+    from .planning.compare import compare_variants
+    from .plots import plot_comparison
 
     keep_freed_memory()
-    for path in compare_variants(args.robot, Path(args.out), task_file=args.task, config_file=args.config,
-                                 progress=ProgressBar()):
+    comparison = compare_variants(args.robot, task_file=args.task, config_file=args.config, progress=ProgressBar())
+    print("\n".join(comparison.table()))
+    for path in plot_comparison(comparison, Path(args.out)):
         print(f"  wrote {path}")
 
 

@@ -68,6 +68,7 @@ class JointSets:
     Attributes:
         names: All joint names (the universe excluded), in Pinocchio's order.
         actuated_names, actuated_v, actuated_q, reductions: The actuators and their gear ratios.
+        actuated_units: The unit of each actuator's position by name: "m" (prismatic) or "rad".
         redundant_names, redundant_v, redundant_q: The redundant actuators (the redundancy parameters).
         passive_names: The joints that are not actuated. locked_names: Joints locked by the variant.
     """
@@ -77,6 +78,7 @@ class JointSets:
     actuated_v: np.ndarray
     actuated_q: np.ndarray
     reductions: np.ndarray
+    actuated_units: dict[str, str]
     redundant_names: list[str]
     redundant_v: np.ndarray
     redundant_q: np.ndarray
@@ -173,6 +175,11 @@ def joint_id(model: pin.Model, name: str, element: str, source: str, actuated: b
     return index
 
 
+def _prismatic(joint: pin.JointModel) -> bool:
+    """Whether a 1-DOF joint translates (its position in m) rather than turns (in rad)."""
+    return joint.shortname() in ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
+
+
 def resolve_joints(model: pin.Model, description: RobotDescription, source: str) -> JointSets:
     """The joints by role.
 
@@ -195,7 +202,9 @@ def resolve_joints(model: pin.Model, description: RobotDescription, source: str)
     names = list(model.names)[1:]
     return JointSets(
         names=names, actuated_names=actuated_names, actuated_v=actuated_v, actuated_q=actuated_q,
-        reductions=np.array([a.reduction for a in description.actuators]), redundant_names=redundant,
+        reductions=np.array([a.reduction for a in description.actuators]),
+        actuated_units={name: "m" if _prismatic(model.joints[i]) else "rad" for name, i in zip(actuated_names, ids)},
+        redundant_names=redundant,
         redundant_v=np.array([actuated_v[actuated_names.index(n)] for n in redundant], dtype=int),
         redundant_q=np.array([actuated_q[actuated_names.index(n)] for n in redundant], dtype=int),
         passive_names=[n for n in names if n not in actuated_names], locked_names=list(description.locked))

@@ -48,7 +48,8 @@ class RobotModel:
         joint_names, actuated_names, redundant_names, passive_names, locked_names: joint sets
             (``joints``: all of them, with their indices).
         actuated_v, actuated_q, redundant_v, redundant_q: their velocity and configuration indices.
-        reductions: gear ratios of the actuators; lower, upper, velocity_limit: the tree's limits.
+        reductions: gear ratios of the actuators; actuated_units: "m" or "rad" by actuator name.
+        lower, upper, velocity_limit: the tree's limits.
         task_frame, task_coordinates: the end-effector task (``task``: with its Jacobian rows).
         mobility: See :class:`Mobility`. ``q_home``: assembled home configuration.
         mode_blocks: See :class:`ModeBlock`. ``home_mode``: their signs at home.
@@ -71,7 +72,7 @@ class RobotModel:
         self.passive_names, self.locked_names = self.joints.passive_names, self.joints.locked_names
         self.actuated_v, self.actuated_q = self.joints.actuated_v, self.joints.actuated_q
         self.redundant_v, self.redundant_q = self.joints.redundant_v, self.joints.redundant_q
-        self.reductions = self.joints.reductions
+        self.reductions, self.actuated_units = self.joints.reductions, self.joints.actuated_units
         self.lower = self.model.lowerPositionLimit.copy()
         self.upper = self.model.upperPositionLimit.copy()
         self.velocity_limit = self.model.velocityLimit.copy()
