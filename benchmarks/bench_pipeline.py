@@ -1,4 +1,7 @@
-"""Time of the whole planning pipeline and of each stage, on the bundled pick-and-place.
+"""Time of the whole planning pipeline and of each stage, on the bundled robots' default tasks.
+
+The 3PRRR's variants on the pick-and-place, and the spatial hexapod's (6-UPS, 6-PUPS) on its
+turn task (6 task coordinates with a rotation vector; the 6-PUPS has 6 redundant carriages).
 
 Run: python benchmarks/bench_pipeline.py [--repeats N] [--glibc-defaults]. Prints a table
 per variant (median over the repeats, and the best total); asserts nothing about time. The
@@ -19,13 +22,15 @@ from redres.allocator import keep_freed_memory
 from redres.exceptions import RedresError
 from redres.planning import plan
 
-VARIANTS = ("3RRR", "PRRR+2RRR", "2PRRR+RRR", "3PRRR")
+ROBOTS = {"3RRR": "3prrr", "PRRR+2RRR": "3prrr", "2PRRR+RRR": "3prrr", "3PRRR": "3prrr",
+          "6-UPS": "hexapod", "6-PUPS": "hexapod"}
+"""Variant -> bundled robot."""
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--variants", nargs="*", default=list(VARIANTS))
+    parser.add_argument("--variants", nargs="*", default=list(ROBOTS), choices=list(ROBOTS))
     parser.add_argument("--glibc-defaults", action="store_true", help="leave the allocator as it is")
     args = parser.parse_args()
     kept = False if args.glibc_defaults else keep_freed_memory()
@@ -35,7 +40,7 @@ def main() -> None:
           f"{'indicators+rest':>16} {'total [ms]':>11} {'best total':>11}  smoothing method / iterations")
     for variant in args.variants:
         start = time.perf_counter()
-        robot = redres.load("3prrr", variant=variant)
+        robot = redres.load(ROBOTS[variant], variant=variant)
         load_ms = (time.perf_counter() - start) * 1e3
         rows = []
         for _ in range(args.repeats):

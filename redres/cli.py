@@ -123,6 +123,8 @@ def _inspect_data(robot) -> dict:
         "structural_rank": int(robot.structural_rank),
         "mobility": robot.mobility.__dict__,
         "task": {"frame": robot.task_frame, "coordinates": robot.task_coordinates,
+                 "reference": robot.equations.task.reference,
+                 "characteristic_length": robot.equations.task.characteristic_length,
                  "joints": robot.task_joint_names},
         "working_mode": {"blocks": [list(b.joints) for b in robot.mode_blocks], "home": list(robot.home_mode)},
     }
@@ -134,8 +136,10 @@ def _print_inspect(data: dict) -> None:
     mobility = data["mobility"]
     print(f"  mobility: mechanism {mobility['mechanism']} DOF, end-effector {mobility['end_effector']} DOF, "
           f"{mobility['actuators']} actuators, redundancy {mobility['redundancy']}")
-    print(f"  task: frame {data['task']['frame']!r}, coordinates {' '.join(data['task']['coordinates'])}"
-          + (f" (tree joints {' '.join(data['task']['joints'])})" if data["task"]["joints"] else ""))
+    task = data["task"]
+    print(f"  task: frame {task['frame']!r}, coordinates {' '.join(task['coordinates'])} in frame "
+          f"{task['reference'] or 'world'}, characteristic length {task['characteristic_length']:g} m"
+          + (f" (tree joints {' '.join(task['joints'])})" if task["joints"] else ""))
     print(f"  loops: {len(data['loops'])}, structural rank {data['structural_rank']} (nv = {data['nv']})")
     for loop in data["loops"]:
         print(f"    {loop['name']:<16} {loop['type']:<10} {loop['rows']} rows, independent: {loop['kept']}")

@@ -37,7 +37,7 @@ def test_closure_equations_match_the_general_path(variant: str, monkeypatch) -> 
     states = robot.data.states(q)
     residual, matrix = robot.equations.system(states, poses)
     loops_only = robot.equations.system(states)[0]
-    general = ClosureEquations(robot.model.nv, robot.equations.loops, robot.task.rows, robot.task.angular)
+    general = ClosureEquations(robot.model.nv, robot.equations.loops, robot.equations.task)
     assert robot.equations.fast and not general.fast  # the same kept rows, in numpy
     expected_residual, expected_matrix = general.system(states, poses)
     np.testing.assert_allclose(residual, expected_residual, rtol=0, atol=1e-15)

@@ -93,3 +93,41 @@ def test_planar_angle_is_the_rotation_vector_about_z():
     spatial, spatial_rows = task_spatial.terms(np.zeros((13, 3)), rotations, jacobians)
     assert np.allclose(planar[:, 0], angles) and np.allclose(spatial, np.c_[0 * angles, 0 * angles, angles])
     assert np.allclose(planar_row[:, 0], spatial_rows[:, 2])
+
+
+def test_planar_robot_in_a_tilted_plane_plans_as_in_the_world_plane():
+    """The 3PRRR mounted in a tilted plane, its task x y rz measured in that plane's frame: the
+    same actuator values along the pick-and-place as the 3PRRR in the world's x-y plane, and its
+    platform where the plane's placement puts it."""
+    from conftest import load_variant
+
+    from redres.model.description import expand_xacro, parse_urdf
+    from redres.model.loading import bundled_robots
+    from redres.model.robot_model import RobotModel
+    from redres.planning.pipeline import default_task
+
+    flat = load_variant("2PRRR+RRR")
+    path = bundled_robots()["3prrr"]
+    text = expand_xacro(path, {"variant": "2PRRR+RRR"})
+    placement = pin.SE3(pin.rpy.rpyToMatrix(0.4, -0.3, 0.5), np.array([0.1, 0.2, 0.3]))
+    rpy = " ".join(repr(float(a)) for a in pin.rpy.matrixToRpy(placement.rotation))
+    xyz = " ".join(repr(float(a)) for a in placement.translation)
+    text = text.replace('<parent link="world"/>', '<parent link="plane"/>')
+    text = text.replace('<link name="world"/>', f'<link name="world"/><link name="plane"/><joint name="plane_joint" '
+                        f'type="fixed"><parent link="world"/><child link="plane"/><origin xyz="{xyz}" rpy="{rpy}"/>'
+                        '</joint>', 1)
+    text = text.replace('coordinates="x y rz"', 'coordinates="x y rz" reference="plane"')
+    assert text.count('reference="plane"') == 1
+    tilted = RobotModel(parse_urdf(text, path, {"variant": "2PRRR+RRR"}))
+    assert not tilted.equations.compiled_task and flat.equations.compiled_task
+    task = default_task(flat)
+    rows = np.arange(0, len(task.poses), 50)
+    zeta = np.column_stack([0.05 * np.sin(task.time[rows]), -0.04 * task.time[rows]])
+    expected = flat.inverse_kinematics_path(task.poses[rows], zeta, times=task.time[rows])
+    ours = tilted.inverse_kinematics_path(task.poses[rows], zeta, times=task.time[rows])
+    np.testing.assert_allclose(tilted.actuated(ours), flat.actuated(expected), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tilted.pose(ours), task.poses[rows], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tilted.jacobian(ours), flat.jacobian(expected), rtol=0, atol=1e-8)
+    positions = tilted.frame_positions(ours, ["platform"])[0][:, 0]
+    in_plane = np.column_stack([task.poses[rows, :2], np.zeros(len(rows))])
+    np.testing.assert_allclose(positions, placement.translation + in_plane @ placement.rotation.T, atol=1e-12)

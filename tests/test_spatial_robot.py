@@ -1,8 +1,6 @@
 """The bundled hexapod (6-UPS, 6-PUPS): its description against the closed forms of
 tests/reference/hexapod_closed_form.py, and its default task's type-II singularity."""
 
-from pathlib import Path
-
 import numpy as np
 import pinocchio as pin
 import pytest

@@ -9,6 +9,9 @@ singularity of J and is largest when the singular values are close. With :math:`
 the top eigenvector of G and :math:`dG = dJ\,J^T + J\,dJ^T`,
 :math:`d\lambda_1 = 2 u_1^T dJ\, J^T u_1` and :math:`d \log\det G = 2\,\mathrm{tr}(G^{-1} dJ\, J^T)`,
 with the exact dJ/dzeta of :meth:`redres.model.RobotModel.redundancy_derivatives`.
+Mixed units: J's rows of angular task coordinates are multiplied by the task's characteristic
+length L [m] (``<task characteristic_length=...>``, 1 m by default), so that H1 weighs a
+rotation rate of 1 rad/s like a speed of L m/s (docs/spatial.md).
 The eigenvalues of G carry the square of J's condition number: H1 keeps about
 16 - 2 log10(cond J) significant digits (14 on the 3PRRR's pick-and-place).
 Each configuration is one compiled loop, G's eigen-decomposition by Jacobi rotations (numpy's
@@ -37,7 +40,9 @@ class JacobianIsotropy(Cost):
     """H1: minus the largest singular value of J over the product of the others."""
 
     def evaluate(self, points: KinematicPoints) -> tuple[np.ndarray, np.ndarray]:
-        return _isotropy(np.ascontiguousarray(points.jacobian), np.ascontiguousarray(points.jacobian_derivatives))
+        weights = points.robot.equations.task.weights[:, None]  # angles' rows times the characteristic length
+        return _isotropy(np.ascontiguousarray(weights * points.jacobian),
+                         np.ascontiguousarray(weights * points.jacobian_derivatives))
 
     def kink(self, points: KinematicPoints) -> str:
         """Non-empty where the two largest singular values of J meet (within :data:`KINK_GAP`)."""

@@ -19,12 +19,12 @@ import scipy.linalg
 import scipy.sparse
 from scipy.sparse.csgraph import connected_components, maximum_bipartite_matching
 
-from ..exceptions import ClosureNotSatisfied, DescriptionError, JointNotFound, MobilityMismatch
+from ..exceptions import ClosureNotSatisfied, DescriptionError, FrameNotFound, JointNotFound, MobilityMismatch
 from . import newton
 from .closure import LoopConstraint
 from .description import RobotDescription
-from .equations import TASK_COORDINATES
 from .kinematics_data import KinematicsData
+from .task_coordinates import COORDINATES, TaskCoordinates
 
 _RANK_SAMPLES = 4
 
@@ -92,15 +92,14 @@ class TaskSpec:
 
     Attributes:
         frame: Task frame name; ``frame_id``: its id in the Pinocchio model.
-        coordinates: Task coordinate names (among :data:`~redres.model.equations.TASK_COORDINATES`).
-        rows: Their rows in the frame's LWA Jacobian. angular: Which is the angle about z.
+        coordinates: Task coordinate names (among :data:`~redres.model.task_coordinates.COORDINATES`).
+        measure: How they are measured (:class:`~redres.model.task_coordinates.TaskCoordinates`).
     """
 
     frame: str
     frame_id: int
     coordinates: list[str]
-    rows: np.ndarray
-    angular: np.ndarray
+    measure: TaskCoordinates
 
 
 @dataclass(frozen=True)
@@ -222,13 +221,26 @@ def resolve_task(model: pin.Model, description: RobotDescription, source: str) -
                                "coordinates='x y rz'/></redres> (or task_frame in robot.yaml)", file=source)
     if not model.existFrame(frame):
         raise DescriptionError(f"task frame {frame!r} does not exist", file=source, element="<redres><task>")
-    unknown = [c for c in coordinates if c not in TASK_COORDINATES]
+    unknown = [c for c in coordinates if c not in COORDINATES]
     if unknown or not coordinates or len(set(coordinates)) != len(coordinates):
         raise DescriptionError(f"task coordinates {coordinates} must be distinct names among "
-                               f"{', '.join(TASK_COORDINATES)}", file=source, element="<redres><task>")
-    return TaskSpec(frame=frame, frame_id=model.getFrameId(frame), coordinates=coordinates,
-                    rows=np.array([TASK_COORDINATES[c] for c in coordinates]),
-                    angular=np.array([c == "rz" for c in coordinates]))
+                               f"{', '.join(COORDINATES)}", file=source, element="<redres><task>")
+    placement = {}
+    reference = description.task_reference
+    if reference is not None:
+        if not model.existFrame(reference):
+            raise FrameNotFound(f"task reference frame {reference!r} does not exist", file=source,
+                                element="<redres><task>")
+        fixed = model.frames[model.getFrameId(reference)]
+        if fixed.parentJoint != 0:
+            raise DescriptionError(f"task reference frame {reference!r} moves with joint "
+                                   f"{model.names[fixed.parentJoint]!r}: it must be fixed to the world",
+                                   file=source, element="<redres><task>")
+        placement = dict(origin=fixed.placement.translation.copy(), axes=fixed.placement.rotation.copy())
+    length = description.task_characteristic_length
+    measure = TaskCoordinates(tuple(coordinates), reference, characteristic_length=1.0 if length is None else length,
+                              **placement)
+    return TaskSpec(frame=frame, frame_id=model.getFrameId(frame), coordinates=coordinates, measure=measure)
 
 
 def worst_loop(data: KinematicsData, q: np.ndarray) -> str:
@@ -338,16 +350,18 @@ def check_mobility(data: KinematicsData, joints: JointSets, task: TaskSpec, samp
     return Mobility(mechanism=dof, end_effector=end_effector, actuators=na, redundancy=redundancy)
 
 
-def velocity_layout(data: KinematicsData, joints: JointSets, q_home: np.ndarray) -> VelocityLayout:
-    """The index sets of the kinematics; detects task coordinates that are tree joints."""
+def velocity_layout(data: KinematicsData, joints: JointSets, samples: list[np.ndarray]) -> VelocityLayout:
+    """The index sets of the kinematics; detects task coordinates that are tree joints (the task
+    Jacobian one signed selector at every sample configuration, home first)."""
     nv = data.equations.nv
     unknown_v = np.setdiff1d(np.arange(nv), joints.redundant_v)
     passive_v = np.setdiff1d(np.arange(nv), joints.actuated_v)
-    task = data.equations.task_terms(data.states(q_home[None]))[1][0]
+    tasks = data.equations.task_terms(data.states(np.array(samples)))[1]
+    task = tasks[0]
     columns = np.abs(task).argmax(axis=1)
     selector = np.zeros_like(task)
     selector[np.arange(len(columns)), columns] = np.sign(task[np.arange(len(columns)), columns])
-    direct = (np.allclose(task, selector, atol=1e-12) and len(set(columns)) == len(columns)
+    direct = (np.allclose(tasks, selector, atol=1e-12) and len(set(columns)) == len(columns)
               and not np.isin(columns, joints.actuated_v).any())
     redundant = np.array([joints.actuated_names.index(n) for n in joints.redundant_names], dtype=int)
     others = np.setdiff1d(np.arange(len(joints.actuated_names)), redundant)

@@ -90,7 +90,10 @@ class RobotDescription:
         loops: Declared loop cuts.
         actuators: Actuators in declaration order.
         task_frame: Frame whose pose is the task, or None.
-        task_coordinates: Task coordinate names (x, y, z, rz).
+        task_coordinates: Task coordinate names (among x, y, z, rx, ry, rz; docs/spatial.md).
+        task_reference: Frame fixed to the world that the coordinates are measured in, or None (the world).
+        task_characteristic_length: Length [m] that weighs the task's angles against its lengths
+            (H1), or None (1 m).
         redundant: Names of the actuated joints that parameterise the redundancy.
         locked: Fixed joints that stand for locked actuators.
         home: Guess of an assembled configuration, joint name -> value.
@@ -107,6 +110,8 @@ class RobotDescription:
     actuators: list[ActuatorSpec] = field(default_factory=list)
     task_frame: str | None = None
     task_coordinates: list[str] = field(default_factory=list)
+    task_reference: str | None = None
+    task_characteristic_length: float | None = None
     redundant: list[str] | None = None
     locked: list[str] = field(default_factory=list)
     home: dict[str, float] = field(default_factory=dict)
@@ -252,6 +257,15 @@ def _read_metadata(root: etree._Element, reader: _Reader, description: RobotDesc
     if task is not None:
         description.task_frame = reader.attribute(task, "frame")
         description.task_coordinates = reader.attribute(task, "coordinates").split()
+        description.task_reference = task.get("reference")
+        length = task.get("characteristic_length")
+        if length is not None:
+            try:
+                description.task_characteristic_length = float(length)
+            except ValueError:
+                raise reader.fail(f"characteristic_length {length!r} is not a number", task) from None
+            if not np.isfinite(description.task_characteristic_length) or description.task_characteristic_length <= 0:
+                raise reader.fail(f"characteristic_length must be a length > 0 [m], got {length}", task)
     description.redundant = _names(meta.find("redundant"))
     description.locked = _names(meta.find("locked")) or []
     home = meta.find("home")

@@ -1,11 +1,14 @@
 r"""The closure equations of a closed chain: its kept loop rows and its task rows.
 
 Stacked as C = [K; T]: the kept rows K of the loop cuts (:mod:`~redres.model.closure`) and the
-task rows T of the task frame (its world position components and its angle about z). Evaluated
+task rows T of the task frame (its coordinates, :mod:`~redres.model.task_coordinates`). Evaluated
 on :class:`~redres.model.tree_kinematics.FrameStates` for N configurations at once, whose frame 0
 is the task frame and frames 1 + 2 i, 2 + 2 i the child and parent frames of loop i. When every
 kept row is a translation row, the rows are differences of rows of two cut frames' positions and
-Jacobians, built by the compiled :func:`~redres.model.closure_kernels.systems` (the fast path).
+Jacobians, built by the compiled :func:`~redres.model.closure_kernels.systems` (the fast path);
+the task rows too when they are rows of the task frame's world Jacobian (world positions and a
+planar angle about world z, :attr:`~redres.model.task_coordinates.TaskCoordinates.world_rows`),
+else in numpy beside them.
 """
 
 from __future__ import annotations
@@ -17,16 +20,10 @@ import numpy as np
 
 from . import closure_kernels
 from .closure import LoopConstraint
+from .task_coordinates import TaskCoordinates
 from .tree_kinematics import FrameStates, TreeKinematics
 
-TASK_COORDINATES = {"x": 0, "y": 1, "z": 2, "rz": 5}
-"""Supported task coordinates: world position components and the planar angle about z, with their
-rows in a LOCAL_WORLD_ALIGNED frame Jacobian."""
-
-
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """Angle wrapped to [-pi, pi) [rad]."""
-    return (angle + np.pi) % (2 * np.pi) - np.pi
+_NO_ROWS, _NO_ANGLES = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.bool_)
 
 
 @dataclass(frozen=True)
@@ -36,21 +33,24 @@ class ClosureEquations:
     Attributes:
         nv: Velocity dimension of the tree.
         loops: The loop cuts, each with its kept rows.
-        task_rows: Rows (0-5) of the task frame's LWA Jacobian, one per task coordinate.
-        angular: Which task coordinates are the angle about z.
+        task: The task coordinates.
         selected: Whether the independent loop rows have been selected (at load time, not yet:
             every row of every cut is kept).
     """
 
     nv: int
     loops: tuple[LoopConstraint, ...]
-    task_rows: np.ndarray
-    angular: np.ndarray
+    task: TaskCoordinates
     selected: bool = False
     gather: tuple[np.ndarray, np.ndarray, np.ndarray] = field(init=False, repr=False)
     """Kept loop rows as (child frame slot, parent frame slot, component) triples."""
     fast: bool = field(init=False)
     """Every kept loop row is a translation row (the compiled path)."""
+    task_rows: np.ndarray = field(init=False, repr=False)
+    """The task frame's LWA Jacobian rows (0-5) that the task rows read: the coordinates' own rows
+    (:attr:`compiled_task`), else all six."""
+    compiled_task: bool = field(init=False)
+    """The task rows are rows of the task frame's LWA Jacobian, built by the compiled kernels too."""
     variation_rows: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
     """(frame slots, components) of the Jacobian rows whose variations the fast path needs: the kept
     loop rows at the child, then at the parent frames, then the task rows."""
@@ -66,17 +66,31 @@ class ClosureEquations:
         components = np.array(component, dtype=int)
         object.__setattr__(self, "gather", (np.array(child, dtype=int), np.array(parent, dtype=int), components))
         object.__setattr__(self, "fast", self.selected and bool(np.all(components < 3)))
+        rows = self.task.world_rows
+        object.__setattr__(self, "compiled_task", rows is not None)
+        object.__setattr__(self, "task_rows", np.arange(6) if rows is None else rows)
         object.__setattr__(self, "variation_rows", (
             np.array(child + parent + [0] * len(self.task_rows), dtype=int),
             np.concatenate([components, components, self.task_rows]).astype(int)))
 
-    def keeping(self, rows: np.ndarray) -> ClosureEquations:
-        """The equations with only the loop rows ``rows`` (indices into all rows of all cuts, in order)."""
+    def keeping(self, rows: np.ndarray, task: TaskCoordinates | None = None) -> ClosureEquations:
+        """The equations with only the loop rows ``rows`` (indices into all rows of all cuts, in order),
+        and the task coordinates ``task`` if given (else the same)."""
         loops, start = [], 0
         for loop in self.loops:
             loops.append(loop.keeping(rows[(rows >= start) & (rows < start + loop.size)] - start))
             start += loop.size
-        return ClosureEquations(self.nv, tuple(loops), self.task_rows, self.angular, selected=True)
+        return ClosureEquations(self.nv, tuple(loops), self.task if task is None else task, selected=True)
+
+    @property
+    def angular(self) -> np.ndarray:
+        """Which task coordinates are angles, shape (m,)."""
+        return self.task.angular
+
+    def kernel_targets(self, poses: np.ndarray) -> np.ndarray:
+        """Poses (N, m) as the compiled kernels compare them with the task frame's world coordinates
+        (:attr:`compiled_task`: the reference frame's origin added to the positions)."""
+        return np.ascontiguousarray(poses + np.where(self.task.angular, 0.0, self.task.origin_components), float)
 
     @property
     def loop_count(self) -> int:
@@ -117,30 +131,30 @@ class ClosureEquations:
 
     def task_terms(self, states: FrameStates) -> tuple[np.ndarray, np.ndarray]:
         """Task coordinates (N, m) [m, rad] and their Jacobian (N, m, nv)."""
-        values = states.positions[:, 0, np.minimum(self.task_rows, 2)]
-        rotation = states.rotations[:, 0]
-        values[:, self.angular] = np.arctan2(rotation[:, 1, 0], rotation[:, 0, 0])[:, None]
-        return values, states.jacobians[:, 0, self.task_rows]
+        return self.task.terms(states.positions[:, 0], states.rotations[:, 0], states.jacobians[:, 0])
 
     def system(self, states: FrameStates, poses: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Residual (N, rows + m) and Jacobian (N, rows + m, nv) of (kept loop rows; task rows).
 
-        The task residual is the task coordinates' error from ``poses`` (N, m), the angle's wrapped
-        to [-pi, pi); without ``poses`` it is left out.
+        The task residual is the task coordinates' error from ``poses`` (N, m), a planar angle's
+        wrapped to [-pi, pi); without ``poses`` it is left out.
         """
-        if self.fast:
+        if self.fast and self.compiled_task:
             return closure_kernels.systems(states.positions, states.rotations, states.jacobians,
                                            np.zeros((len(states.positions), 0)) if poses is None
-                                           else np.ascontiguousarray(poses, float),
+                                           else self.kernel_targets(poses),
                                            *self.gather, self.task_rows, self.angular)
-        residual, loops = self.loop_terms(states)
+        if self.fast:  # the loop rows compiled, the task rows beside them
+            residual, loops = closure_kernels.systems(states.positions, states.rotations, states.jacobians,
+                                                      np.zeros((len(states.positions), 0)), *self.gather,
+                                                      _NO_ROWS, _NO_ANGLES)
+        else:
+            residual, loops = self.loop_terms(states)
         values, task = self.task_terms(states)
         matrix = np.concatenate([loops, task], axis=1)
         if poses is None:
             return residual, matrix
-        error = values - poses
-        error[:, self.angular] = wrap_angle(error[:, self.angular])
-        return np.concatenate([residual, error], axis=1), matrix
+        return np.concatenate([residual, self.task.error(values, poses)], axis=1), matrix
 
     def jacobian_variation(self, tree: TreeKinematics, states: FrameStates,
                            velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -152,12 +166,17 @@ class ClosureEquations:
         if self.fast:  # only the kept loop rows and the task rows
             variations = tree.jacobian_variation(states, velocity, self.variation_rows)
             count = self.loop_count
-            return variations[:, :, :count] - variations[:, :, count:2 * count], variations[:, :, 2 * count:]
+            task = variations[:, :, 2 * count:]
+            if not self.compiled_task:
+                task = self.task.jacobian_variation(states.rotations[:, 0], states.jacobians[:, 0], task, velocity)
+            return variations[:, :, :count] - variations[:, :, count:2 * count], task
         frames = 1 + 2 * len(self.loops)
         variations = tree.jacobian_variation(states, velocity, (np.repeat(np.arange(frames), 6),
                                                                 np.tile(np.arange(6), frames)))
         variations = variations.reshape(variations.shape[:2] + (frames, 6, self.nv))
-        task = variations[:, :, 0, self.task_rows]
+        task = (variations[:, :, 0, self.task_rows] if self.compiled_task else
+                self.task.jacobian_variation(states.rotations[:, 0], states.jacobians[:, 0], variations[:, :, 0],
+                                             velocity))
         if not self.loops:
             return np.zeros(task.shape[:2] + (0, self.nv)), task
         return (np.concatenate([loop.jacobian_variation(states.rotations, states.jacobians, variations, velocity)

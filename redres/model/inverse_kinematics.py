@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..exceptions import PoseUnreachable, WorkingModeChanged
+from ..exceptions import NotWithinLimits, PoseUnreachable, WorkingModeChanged
 from . import newton
 from .analysis import ModeBlock, worst_loop
 
@@ -62,6 +62,30 @@ def check_inputs(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray) ->
             not np.all(np.isfinite(redundant)):
         raise ValueError(f"redundant must hold {nr} finite values ({' '.join(robot.redundant_names)}) per "
                          f"pose, got {redundant}")
+    robot.equations.task.check_poses(poses)
+
+
+LIMIT_TOLERANCE = 1e-9
+"""[m, rad] How far past its limit an actuated joint of an inverse-kinematics solution may be (numerical
+noise of the solvers, e.g. a smoother's box constraints met to 1e-10); farther is an error."""
+
+
+def within_limits(robot: RobotModel, q: np.ndarray) -> np.ndarray:
+    """Whether the actuated joints of configurations (N, nq) are within their limits, shape (N,)."""
+    values = q[:, robot.actuated_q]
+    return np.all((values >= robot.lower[robot.actuated_q] - LIMIT_TOLERANCE)
+                  & (values <= robot.upper[robot.actuated_q] + LIMIT_TOLERANCE), axis=1)
+
+
+def check_limits(robot: RobotModel, q: np.ndarray, pose: np.ndarray) -> None:
+    """Raise NotWithinLimits naming the first actuated joint of configuration ``q`` (nq,) past its limits."""
+    for name, index in zip(robot.actuated_names, robot.actuated_q):
+        value, lower, upper = q[index], robot.lower[index], robot.upper[index]
+        if not lower - LIMIT_TOLERANCE <= value <= upper + LIMIT_TOLERANCE:
+            raise NotWithinLimits(
+                f"pose {np.array2string(pose, precision=5)}: the inverse kinematics puts actuated joint {name!r} "
+                f"at {value:.6g}, outside its limits [{lower:.6g}, {upper:.6g}]", joint=name, value=float(value),
+                lower=float(lower), upper=float(upper))
 
 
 def solve_batch(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray, q_guess: np.ndarray,
@@ -70,7 +94,7 @@ def solve_batch(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray, q_g
     q = np.array(q_guess, dtype=float)
     q[:, robot.redundant_q] = redundant
     q, converged, matrices, _ = newton.solve(robot.data, q, robot.layout.unknown_v, poses)
-    reached = converged & np.all(robot.mode_signs(matrices) == np.asarray(mode), axis=1)
+    reached = converged & np.all(robot.mode_signs(matrices) == np.asarray(mode), axis=1) & within_limits(robot, q)
     return q, reached
 
 
@@ -94,6 +118,7 @@ def solve_one(robot: RobotModel, pose: np.ndarray, redundant: np.ndarray, q_gues
         raise WorkingModeChanged(
             f"pose {np.array2string(pose, precision=5)}: the inverse kinematics left the working mode "
             f"in the chain of joints ({'; '.join(changed)}); start nearer (q_guess) or pass mode=")
+    check_limits(robot, solved[0], pose)
     return solved[0]
 
 
@@ -114,6 +139,10 @@ def solve_path(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray, q_st
         except (PoseUnreachable, WorkingModeChanged) as error:
             where = f"t = {times[k]:.4f} s" if times is not None else f"step {k}"
             raise type(error)(f"{where}: {error}") from None
+        except NotWithinLimits as error:
+            where = f"t = {times[k]:.4f} s" if times is not None else f"step {k}"
+            raise NotWithinLimits(f"{where}: {error}", joint=error.joint, value=error.value, lower=error.lower,
+                                  upper=error.upper, time=None if times is None else float(times[k])) from None
     return path
 
 

@@ -62,9 +62,10 @@ def solve(data: KinematicsData, q: np.ndarray, free: np.ndarray, poses: np.ndarr
     """
     q = np.array(q, dtype=float)
     equations, tree = data.equations, data.tree
-    task_rows = 0 if poses is None else len(equations.task_rows)
-    if equations.fast and tree.vectorized and equations.loop_count + task_rows == len(free):
-        targets = np.zeros((len(q), 0)) if poses is None else np.ascontiguousarray(poses, float)
+    task_rows = 0 if poses is None else len(equations.task.names)
+    if (equations.fast and (poses is None or equations.compiled_task) and tree.vectorized
+            and equations.loop_count + task_rows == len(free)):
+        targets = np.zeros((len(q), 0)) if poses is None else equations.kernel_targets(poses)
         return closure_kernels.newton(
             np.ascontiguousarray(q), targets, free, *tree.configuration_layout, tree.state_arguments,
             len(tree.frames) * 6 * equations.nv, *equations.gather, equations.task_rows, equations.angular,

@@ -22,6 +22,7 @@ with the same leading shape: a whole trajectory is evaluated at once, in numpy
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -30,11 +31,11 @@ from . import analysis, differential, inverse_kinematics
 from .analysis import Mobility, ModeBlock
 from .description import RobotDescription
 from .differential import RedundancyDerivatives, batch
-from .equations import TASK_COORDINATES, ClosureEquations
+from .equations import ClosureEquations
 from .inverse_kinematics import ModeSigns
 from .kinematics_data import KinematicsData
 
-__all__ = ["TASK_COORDINATES", "Mobility", "ModeBlock", "RedundancyDerivatives", "RobotModel"]
+__all__ = ["Mobility", "ModeBlock", "RedundancyDerivatives", "RobotModel"]
 
 
 class RobotModel:
@@ -79,17 +80,20 @@ class RobotModel:
         self.task = analysis.resolve_task(self.model, description, source)
         self.task_frame, self.task_coordinates, self.task_frame_id = (self.task.frame, self.task.coordinates,
                                                                        self.task.frame_id)
-        every_row = ClosureEquations(self.model.nv, tuple(loops), self.task.rows, self.task.angular)
+        every_row = ClosureEquations(self.model.nv, tuple(loops), self.task.measure)
         self.data = KinematicsData(self.model, self.task.frame_id, every_row, source)
         self.q_home = analysis.assemble_home(self.data, self.joints, description, source)
         samples = analysis.sample_configurations(self.data, self.q_home)
         self.rows = analysis.select_rows(self.data, samples, source)
         self.structural_rank = len(self.rows)
-        self.equations = every_row.keeping(self.rows)
+        measure = self.task.measure
+        if measure.turns_about_z_only(self.data.states(np.array(samples)).rotations[:, 0]):
+            measure = replace(measure, planar_motion=True)
+        self.equations = every_row.keeping(self.rows, measure)
         self.loops = list(self.equations.loops)
         self.data.use(self.equations)
         self.mobility = analysis.check_mobility(self.data, self.joints, self.task, samples, source)
-        self.layout = analysis.velocity_layout(self.data, self.joints, self.q_home)
+        self.layout = analysis.velocity_layout(self.data, self.joints, samples)
         self.task_joint_names = self.layout.task_joint_names
         self.mode_blocks = analysis.find_mode_blocks(self.data, self.joints, self.layout, samples)
         self.mode_signs = ModeSigns(self.mode_blocks)
@@ -175,8 +179,8 @@ class RobotModel:
                                  mode: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
         """Inverse kinematics of N poses at once, without raising: (q (N, nq), reached (N,)).
 
-        ``reached[k]`` is False where Newton from ``q_guess[k]`` did not close the loops or
-        ended in another working mode than ``mode``.
+        ``reached[k]`` is False where Newton from ``q_guess[k]`` did not close the loops,
+        ended in another working mode than ``mode``, or put an actuated joint outside its limits.
         """
         return inverse_kinematics.solve_batch(self, poses, redundant, q_guess, mode)
 
@@ -193,12 +197,14 @@ class RobotModel:
             mode: Working mode to keep; default the mode of ``q_guess`` (home: ``home_mode``).
 
         Returns:
-            The configuration q, shape (nq,), loops closed to 1e-12.
+            The configuration q, shape (nq,), loops closed to 1e-12, its actuated joints within
+            their limits (to :data:`~redres.model.inverse_kinematics.LIMIT_TOLERANCE`).
 
         Raises:
-            ValueError: Wrong shapes.
+            ValueError: Wrong shapes, or a rotation vector of pi or more.
             PoseUnreachable: No closed configuration; names the loop that stays open and by how much.
             WorkingModeChanged: Newton converged in another working mode.
+            NotWithinLimits: The solution puts an actuated joint outside its limits (names it).
         """
         return inverse_kinematics.solve_one(self, pose, redundant, q_guess, mode)
 
@@ -223,7 +229,8 @@ class RobotModel:
             Configurations, shape (n+1, nq).
 
         Raises:
-            PoseUnreachable, WorkingModeChanged: naming the time (or step) where it happens.
+            PoseUnreachable, WorkingModeChanged, NotWithinLimits: naming the time (or step) where
+                it happens (and the joint).
         """
         return inverse_kinematics.solve_path(self, poses, redundant, q_start, mode, times, q_guess)
 

@@ -114,6 +114,8 @@ class TaskCoordinates:
         axes: Its orientation in the world, shape (3, 3).
         characteristic_length: Length [m] by which the angular rows of J are multiplied where
             lengths and angles are weighed together (H1's isotropy); 1 m by default.
+        planar_motion: Whether the task frame was found to turn about F's z axis only (at the
+            load-time samples): then a planar angle's Jacobian row is the angular velocity's z row.
     """
 
     names: tuple[str, ...]
@@ -121,6 +123,7 @@ class TaskCoordinates:
     origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
     axes: np.ndarray = field(default_factory=lambda: np.eye(3))
     characteristic_length: float = 1.0
+    planar_motion: bool = False
 
     @property
     def angular(self) -> np.ndarray:
@@ -134,11 +137,36 @@ class TaskCoordinates:
 
     @property
     def world_rows(self) -> np.ndarray | None:
-        """Rows (0-5) of the LWA frame Jacobian that the coordinates are, when they are world position
-        components and the planar angle about world z with F's axes the world's; None otherwise."""
-        if not self.planar or not np.array_equal(self.axes, np.eye(3)):
+        """Rows (0-5) of the LWA frame Jacobian that the coordinates are: when F has the world's axes
+        and they are position components, and a planar angle of a frame that turns about z only
+        (:attr:`planar_motion`); None otherwise."""
+        if not self.planar or not np.array_equal(self.axes, np.eye(3)) or ("rz" in self.names
+                                                                           and not self.planar_motion):
             return None
         return np.array([COORDINATES.index(n) for n in self.names])
+
+    @property
+    def origin_components(self) -> np.ndarray:
+        """F's origin [m] in each position coordinate's world axis (0 for angles), shape (m,)."""
+        return np.array([self.origin[COORDINATES.index(n)] if n in POSITION_COORDINATES else 0.0
+                         for n in self.names])
+
+    def turns_about_z_only(self, rotations: np.ndarray) -> bool:
+        """Whether task frames at ``rotations`` (N, 3, 3) have F's z axis as their own (to 1e-12)."""
+        relative = np.einsum("ji,njk->nik", self.axes, rotations)
+        return bool(np.abs(relative[:, 2, :2]).max(initial=0.0) < 1e-12)
+
+    def check_poses(self, poses: np.ndarray) -> None:
+        """Raise ValueError for rotation vectors (rows of ``poses`` (..., m)) of pi or more [rad]."""
+        index = self._rows(ANGULAR_COORDINATES)[0]
+        if self.planar or not len(index):
+            return
+        norms = np.linalg.norm(np.asarray(poses)[..., index], axis=-1)
+        if np.any(norms >= np.pi):
+            first = np.unravel_index(int(np.argmax(norms >= np.pi)), norms.shape)
+            raise ValueError(f"pose {first}: the rotation vector ({' '.join(self.names[i] for i in index)}) has "
+                             f"norm {norms[first]:.6g} rad; it must be below pi (a turn of less than 180 deg "
+                             f"from the reference frame {self.reference or 'world'})")
 
     @property
     def weights(self) -> np.ndarray:

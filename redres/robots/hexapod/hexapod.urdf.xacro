@@ -354,7 +354,7 @@
   <!-- =============================================== redres metadata == -->
   <redres>
     <task frame="platform" coordinates="x y z rx ry rz" reference="platform_home"
-          characteristic_length="${r_p}"/>
+          characteristic_length="${r_b}"/>
     <variants names="6-UPS 6-PUPS"/>  <!-- values of the variant argument -->
     <xacro:if value="${redundant}">
       <redundant joints="zeta_1 zeta_2 zeta_3 zeta_4 zeta_5 zeta_6"/>

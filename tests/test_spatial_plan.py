@@ -1,0 +1,129 @@
+"""The hexapod through redres: inverse kinematics, J and det A against the closed forms of
+tests/reference/hexapod_closed_form.py, the actuator limits, and a planned spatial-pose task."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from reference import hexapod_closed_form as hexapod
+
+import redres
+from redres.exceptions import NotWithinLimits
+from redres.planning import plan
+from redres.tasks import load_task
+
+
+@pytest.fixture(scope="module")
+def robots():
+    return {variant: redres.load("hexapod", variant=variant) for variant in ("6-UPS", "6-PUPS")}
+
+
+def _task(robot, dt=None):
+    return load_task(robot.description.default_task, dt=dt)
+
+
+def _joint_values(robot, q, prefix):
+    return np.stack([q[..., robot.model.joints[robot.model.getJointId(f"{prefix}_{i}")].idx_q]
+                     for i in range(1, 7)], axis=-1)
+
+
+def _check_against_closed_forms(robot, q, poses, zeta):
+    """Legs, U angles, poses and loops of configurations q (N, nq) against the closed forms."""
+    np.testing.assert_allclose(_joint_values(robot, q, "l"), hexapod.leg_lengths(poses, zeta), rtol=0, atol=1e-9)
+    u1, u2 = hexapod.u_angles(poses, zeta)
+    np.testing.assert_allclose(_joint_values(robot, q, "u1"), u1, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_joint_values(robot, q, "u2"), u2, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(robot.pose(q), poses, rtol=0, atol=1e-9)
+    assert np.abs(robot.loop_residual(q)).max() < 1e-9
+
+
+@pytest.mark.parametrize("variant", ["6-UPS", "6-PUPS"])
+def test_inverse_kinematics_path_matches_the_closed_forms(robots, variant):
+    robot = robots[variant]
+    task = _task(robot)
+    rows = np.arange(0, len(task.poses), 25)
+    zeta = (np.random.default_rng(5).uniform(-0.08, 0.08, (len(rows), 6)) if variant == "6-PUPS"
+            else np.zeros((len(rows), 6)))
+    redundant = zeta if variant == "6-PUPS" else np.zeros((len(rows), 0))
+    q = robot.inverse_kinematics_path(task.poses[rows], redundant, times=task.time[rows])
+    _check_against_closed_forms(robot, q, task.poses[rows], zeta)
+
+
+def test_jacobian_matches_the_closed_form(robots):
+    """J = A^-1 B of redres in task coordinates against the Plücker form: the coordinates' rates are
+    (Xdot, J_log(theta) R^T omega), with Pinocchio's Jlog3."""
+    robot = robots["6-PUPS"]
+    generator = np.random.default_rng(6)
+    for pose in _task(robot).poses[::300]:
+        zeta = generator.uniform(-0.08, 0.08, 6)
+        q = robot.inverse_kinematics(pose, zeta)
+        a, b = hexapod.singularity_matrices(pose, zeta)
+        twist = np.linalg.solve(a, b)  # (Xdot, omega) per actuator rate (l, zeta)
+        r = hexapod.rotation(pose[3:])
+        rates = np.vstack([twist[:3], pin.Jlog3(r) @ r.T @ twist[3:]])
+        np.testing.assert_allclose(robot.jacobian(q), rates, rtol=0, atol=1e-9)
+
+
+def test_det_a_changes_sign_where_the_closed_form_does(robots):
+    """Along the default task the 6-UPS's det A changes sign at the same steps as the Plücker
+    matrix's (Fichter's singularity, turned ~90 deg about the vertical)."""
+    robot = robots["6-UPS"]
+    task = _task(robot)
+    q = robot.inverse_kinematics_path(task.poses, np.zeros((len(task.poses), 0)), times=task.time)
+    ours = np.flatnonzero(np.diff(np.sign(robot.singularity_indicators(q)["det_a"])))
+    reference = np.flatnonzero(np.diff(np.sign(np.linalg.det(hexapod.singularity_matrices(task.poses)[0]))))
+    assert len(reference) == 2
+    np.testing.assert_array_equal(ours, reference)
+
+
+def test_inverse_kinematics_refuses_a_leg_past_its_limit(robots):
+    """A pose that needs leg 1 longer than 0.62 m: an error naming the joint (and the time on a path),
+    never a configuration outside the limits."""
+    robot = robots["6-UPS"]
+    pose = np.array([0.0, 0.0, 0.21, 0.0, 0.0, 0.0])  # 0.61 m high: every leg ~0.632 m
+    assert hexapod.leg_lengths(pose).min() > hexapod.L_LIMITS[1]
+    with pytest.raises(NotWithinLimits, match="'l_1'") as caught:
+        robot.inverse_kinematics(pose)
+    assert caught.value.joint == "l_1" and caught.value.upper == pytest.approx(hexapod.L_LIMITS[1])
+    poses = np.linspace(np.zeros(6), pose, 11)
+    times = np.linspace(0.0, 1.0, 11)
+    first = int(np.argmax(hexapod.leg_lengths(poses).max(axis=1) > hexapod.L_LIMITS[1]))
+    with pytest.raises(NotWithinLimits, match=f"t = {times[first]:.4f} s") as caught:
+        robot.inverse_kinematics_path(poses, np.zeros((11, 0)), times=times)
+    assert caught.value.time == pytest.approx(times[first])
+    _, reached = robot.solve_inverse_kinematics(poses, np.zeros((11, 0)), np.tile(robot.q_home, (11, 1)),
+                                                robot.home_mode)
+    np.testing.assert_array_equal(reached, hexapod.leg_lengths(poses).max(axis=1) <= hexapod.L_LIMITS[1])
+
+
+def test_rotation_vector_of_pi_is_refused(robots):
+    with pytest.raises(ValueError, match="below pi"):
+        robots["6-UPS"].inverse_kinematics([0.0, 0.0, 0.0, 0.0, 0.0, 3.2])
+
+
+def _check_plan(robot, result, task):
+    zeta = result.zeta
+    _check_against_closed_forms(robot, result.q, task.poses, zeta)
+    assert result.meta["loop_residual"] < 1e-9
+    actuated = result.actuated
+    lower, upper = robot.lower[robot.actuated_q], robot.upper[robot.actuated_q]
+    assert np.all(actuated >= lower) and np.all(actuated <= upper)
+    assert np.abs(hexapod.u_angles(task.poses, zeta)).max() < hexapod.U_MAX
+    det = np.linalg.det(hexapod.singularity_matrices(task.poses, zeta)[0])
+    assert np.all(det / det[0] > 0)  # the redundant hexapod avoids the 6-UPS's type-II singularity
+
+
+def test_plan_a_spatial_pose_task(robots):
+    """The default turn task at 10 ms: legs, U angles, loops (1e-9) against the closed forms, every
+    actuator within its limits, det A of one sign along the plan."""
+    robot = robots["6-PUPS"]
+    task = _task(robot, dt=0.01)
+    result = plan(robot, task)
+    assert result.q.shape == (len(task.poses), robot.model.nq)
+    _check_plan(robot, result, task)
+
+
+@pytest.mark.slow
+def test_plan_the_default_task(robots):
+    robot = robots["6-PUPS"]
+    task = _task(robot)
+    _check_plan(robot, plan(robot, task), task)
