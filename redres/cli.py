@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from ._compiled import compile_timer
 from .allocator import keep_freed_memory
 from .exceptions import ArgumentError, RedresError
 
@@ -167,18 +166,14 @@ def _command_inspect(args: argparse.Namespace) -> None:
         _print_inspect(data)
 
 
-def _summary(plan, compiling: float = 0.0) -> str:
-    """The closing summary; ``compiling``: numba's compiling before the plan (at the robot's load) [s]."""
+def _summary(plan) -> str:
+    """The closing summary."""
     timing = plan.meta["timing"]
     total = sum(timing.values())
     lines = [f"plan {plan.meta['robot']} {plan.meta.get('variant') or ''} task {plan.meta['task']}: "
              f"{len(plan.t) - 1} steps of {plan.meta['dt'] * 1e3:g} ms"]
     lines += [f"  {stage:<20} {seconds * 1e3:9.1f} ms" for stage, seconds in timing.items()]
     lines.append(f"  {'total':<20} {total * 1e3:9.1f} ms")
-    compiling += plan.meta.get("compiling", 0.0)
-    if compiling:
-        lines.append(f"  (and {compiling:.1f} s for numba to compile redres's kernels: once after installing, "
-                     "then cached)")
     if plan.zeta.shape[1]:
         projection = plan.meta["gradient_projection"]
         missed = ("; above it: the task's own time step cannot resolve the flow there, e.g. where it jumps"
@@ -210,11 +205,10 @@ def _command_plan(args: argparse.Namespace) -> None:
         _check_output_folder("--plots", args.plots)
         _check_plotting("--plots")
     keep_freed_memory()
-    with compile_timer() as compiled:
-        robot = _load(args)
+    robot = _load(args)
     result = plan(robot, args.task, args.config, progress=ProgressBar())  # None: the robot's defaults
     out = result.save(args.out)
-    print(_summary(result, compiled.seconds))
+    print(_summary(result))
     print(f"  wrote {out}")
     if args.plots:
         from .plots import plot_plan

@@ -187,7 +187,7 @@ def test_unknown_cost_and_bad_weights_are_errors():
 def test_h1_eigen_decomposition_matches_lapack(size):
     """H1's Jacobi eigen-decomposition against LAPACK's, on Gram matrices spanning 12 decades and
     on matrices with a repeated eigenvalue (where only the eigenspace is determined)."""
-    from redres.costs.jacobian_isotropy import symmetric_eigen
+    from redres.costs.cost_kernels import symmetric_eigen
 
     generator = np.random.default_rng(size)
     for trial in range(100):

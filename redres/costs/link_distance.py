@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._compiled import compiled
 from ..exceptions import ConfigError
 from ..model.robot_model import RobotModel
 from .cost import COSTS, Cost
+from .cost_kernels import distance_deviations
 from .point import KinematicPoints
 
 
@@ -35,34 +35,4 @@ class LinkDistance(Cost):
 
     def evaluate(self, points: KinematicPoints) -> tuple[np.ndarray, np.ndarray]:
         positions, jacobians = self.robot.frame_positions(points.q, self.frames)
-        return _distance_deviations(positions, jacobians, np.ascontiguousarray(points.tangents), self.references)
-
-
-@compiled
-def _distance_deviations(positions: np.ndarray, jacobians: np.ndarray, tangents: np.ndarray,
-                         references: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """H2 (N,) and its gradient (N, Nr) from the pairs' frame positions (N, 2 P, 3) [m], their
-    Jacobians (N, 2 P, 3, nv) and dq/dzeta (N, nv, Nr): d(l - |r|)/dzeta_j = -(r / |r|) . dr/dzeta_j
-    with dr/dzeta_j = (J_b - J_a) dq/dzeta_j."""
-    count, nv, nr = tangents.shape
-    values = np.zeros(count)
-    gradients = np.zeros((count, nr))
-    offset, along = np.empty(3), np.empty(nv)  # r, and d|r|/dq = (r / |r|)^T (J_b - J_a)
-    for k in range(count):
-        for pair in range(references.shape[0]):
-            a, b = 2 * pair, 2 * pair + 1
-            for r in range(3):
-                offset[r] = positions[k, b, r] - positions[k, a, r]
-            distance = np.sqrt(offset[0] ** 2 + offset[1] ** 2 + offset[2] ** 2)
-            deviation = references[pair] - distance
-            values[k] -= deviation ** 2
-            for v in range(nv):
-                along[v] = 0.0
-                for r in range(3):
-                    along[v] += offset[r] / distance * (jacobians[k, b, r, v] - jacobians[k, a, r, v])
-            for j in range(nr):
-                rate = 0.0  # d|r|/dzeta_j
-                for v in range(nv):
-                    rate += along[v] * tangents[k, v, j]
-                gradients[k, j] += 2.0 * deviation * rate
-    return values, gradients
+        return distance_deviations(positions, jacobians, points.tangents, self.references)

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from .._compiled import compile_timer
 from ..costs import build_cost
 from ..exceptions import ConfigError, RedresError
 from ..model.robot_model import RobotModel
@@ -67,19 +66,16 @@ def _limits(robot: RobotModel, config: PlanningConfig) -> Limits:
 
 
 class _Stopwatch:
-    """Seconds per stage, less numba's compiling (first use after installing), kept apart."""
+    """Seconds per stage."""
 
     def __init__(self) -> None:
         self.timing: dict[str, float] = {}
-        self.compiling = 0.0
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
         start = time.perf_counter()
-        with compile_timer() as compiled:
-            yield
-        self.timing[name] = time.perf_counter() - start - compiled.seconds
-        self.compiling += compiled.seconds
+        yield
+        self.timing[name] = time.perf_counter() - start
 
 
 def plan(robot: RobotModel, task: Task | str | Path | None = None, config: PlanningConfig | str | Path | None = None,
@@ -94,9 +90,7 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
         progress: Called as ``progress(stage, done, total)``.
 
     Returns:
-        The :class:`Plan`; ``plan.meta["timing"]`` holds the seconds per stage, less numba's
-        compiling of redres's kernels (on their first use after installing), which
-        ``plan.meta["compiling"]`` holds.
+        The :class:`Plan`; ``plan.meta["timing"]`` holds the seconds per stage.
 
     Raises:
         RedresError: (subclasses) unreachable poses, bad weights, limits that cannot hold,
@@ -171,7 +165,6 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
             "tolerance": config.tolerance, "accuracy": config.accuracy, "knots": len(reference.knots),
             "error": reference.error, "residual": reference.residual},
         "smoothing": smoothing_meta, "loop_residual": residual, "timing": watch.timing,
-        "compiling": watch.compiling,
         "config_source": config.source, "units": array_units(robot),
     }
     return Plan(t=task.time, pose=task.poses, zeta_ref=zeta_ref, zeta=zeta, zeta_vel=velocity,

@@ -1,0 +1,190 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False, cdivision=True
+"""Compiled closure equations (kept loop rows and task rows) and the inverse kinematics' Newton on them.
+
+For loop rows that are all translation rows, each kept row is the difference of one row of two
+cut frames' positions (residual) and LWA Jacobians; the task rows are frame 0's (the angle about
+z as atan2(R[1, 0], R[0, 0]), its error wrapped to [-pi, pi)). :func:`systems` builds them from
+frame states at many configurations; :func:`newton` iterates the inverse kinematics of a tree of
+natively supported joints without returning to Python between iterations, by the rules of
+:meth:`~redres.model.robot_model.RobotModel._newton` (whose constants it is passed), which runs
+every other case in numpy. Built with the package (Cython).
+"""
+
+import numpy as np
+
+from libc.math cimport INFINITY, M_PI, atan2, cos, fmod, sin
+
+from redres.model.map_kernels cimport solve_in_place
+from redres.model.tree_kernels cimport configuration_states, flags
+
+
+cdef inline double _wrap(double angle) noexcept nogil:
+    """angle wrapped to [-pi, pi) [rad]."""
+    cdef double turned = fmod(angle + M_PI, 2.0 * M_PI)
+    if turned < 0.0:
+        turned += 2.0 * M_PI
+    return turned - M_PI
+
+
+cdef void _fill_system(const double[:, :] positions, const double[:, :, :] rotations, const double[:, :, :] jacobian,
+                       const double[:] pose, const Py_ssize_t[:] child, const Py_ssize_t[:] parent,
+                       const Py_ssize_t[:] component, const Py_ssize_t[:] task_rows, const unsigned char[:] angular,
+                       const Py_ssize_t[:] columns, double[::1] residual, double[:, ::1] matrix) noexcept nogil:
+    """One configuration's residual (loop rows, then task errors: ``pose.shape[0]`` of them) and
+    Jacobian columns ``columns`` (loop rows, then all task rows) from its frame states (F, 3),
+    (F, 3, 3) and (F, 6, nv)."""
+    cdef Py_ssize_t loops = child.shape[0], r, i, j, k, c, t
+    for r in range(loops):
+        i, j, k = child[r], parent[r], component[r]
+        residual[r] = positions[i, k] - positions[j, k]
+        for c in range(columns.shape[0]):
+            matrix[r, c] = jacobian[i, k, columns[c]] - jacobian[j, k, columns[c]]
+    for t in range(task_rows.shape[0]):
+        k = task_rows[t]
+        for c in range(columns.shape[0]):
+            matrix[loops + t, c] = jacobian[0, k, columns[c]]
+        if t < pose.shape[0]:
+            if angular[t]:
+                residual[loops + t] = _wrap(atan2(rotations[0, 1, 0], rotations[0, 0, 0]) - pose[t])
+            else:
+                residual[loops + t] = positions[0, min(k, 2)] - pose[t]
+
+
+def systems(const double[:, :, :] positions, const double[:, :, :, :] rotations, const double[:, :, :, :] jacobians,
+            const double[:, :] poses, const Py_ssize_t[:] child, const Py_ssize_t[:] parent,
+            const Py_ssize_t[:] component, const Py_ssize_t[:] task_rows, angular):
+    """Residuals and Jacobians of the closure equations at N configurations.
+
+    Args:
+        positions, rotations, jacobians: Frame states (N, F, 3), (N, F, 3, 3), (N, F, 6, nv).
+        poses: Task poses (N, m), or (N, 0) for the loop rows' residual alone.
+        child, parent, component: The kept loop rows: row ``component`` (0-2) of frame ``child``
+            minus that of frame ``parent``.
+        task_rows, angular: The task rows of frame 0 (0-5) and which is the angle about z.
+
+    Returns:
+        Residuals (N, rows + poses.shape[1]) [m, rad] and Jacobians (N, rows + m, nv), loop rows first.
+    """
+    cdef Py_ssize_t count = jacobians.shape[0], nv = jacobians.shape[3], n
+    cdef Py_ssize_t loops = child.shape[0], tasks = task_rows.shape[0]
+    cdef const unsigned char[:] is_angular = flags(angular)
+    residuals_array = np.empty((count, loops + poses.shape[1]))
+    matrices_array = np.empty((count, loops + tasks, nv))
+    cdef double[:, ::1] residuals = residuals_array
+    cdef double[:, :, ::1] matrices = matrices_array
+    cdef const Py_ssize_t[:] columns = np.arange(nv, dtype=np.intp)
+    with nogil:
+        for n in range(count):
+            _fill_system(positions[n], rotations[n], jacobians[n], poses[n], child, parent, component, task_rows,
+                         is_angular, columns, residuals[n], matrices[n])
+    return residuals_array, matrices_array
+
+
+cdef double _largest(const double[:] values) noexcept nogil:
+    """max |values| (0 for none); NaN if one is NaN."""
+    cdef double largest = 0.0, size
+    cdef Py_ssize_t r
+    for r in range(values.shape[0]):
+        size = abs(values[r])
+        if size != size:
+            return size
+        largest = max(largest, size)
+    return largest
+
+
+def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] free, const Py_ssize_t[:] entry,
+           unbounded, tuple tree, Py_ssize_t jacobian_size, const Py_ssize_t[:] child, const Py_ssize_t[:] parent,
+           const Py_ssize_t[:] component, const Py_ssize_t[:] task_rows, angular, double tolerance,
+           double accept_step, double largest_step, Py_ssize_t iterations):
+    """Newton on the loop rows (and the task rows, if ``poses`` has columns) for the ``free`` entries of q.
+
+    Args:
+        q: Starting configurations (N, nq).
+        poses: Task poses (N, m), or (N, 0) to close the loops alone.
+        free: The velocity columns solved for; as many as the equations.
+        entry, unbounded: Per velocity column, its configuration entry and whether its joint is
+            an unbounded revolute one (q = (cos, sin), turned by the step).
+        tree: The arguments of :func:`~redres.model.tree_kernels.frame_states` after q, without
+            ``jacobian_size``; jacobian_size: F * 6 * nv.
+        child, parent, component, task_rows, angular: As for :func:`systems`.
+        tolerance: Residual max-norm at which a configuration has converged [m, rad].
+        accept_step: A step smaller than this (max-norm) converges without a new evaluation.
+        largest_step: A step larger than this (or not finite, from a singular system) fails.
+        iterations: Evaluations per configuration at most.
+
+    Returns:
+        Configurations (N, nq), whether each converged (N,), its system's Jacobian (free
+        columns) at its last evaluation (N, equations, free) and its final residual max-norm (N,).
+    """
+    cdef const Py_ssize_t[:] parents = tree[0], idx_q = tree[1], frame_joint = tree[5], column_joint = tree[7]
+    cdef const Py_ssize_t[:] pair_frame = tree[8], pair_column = tree[9], fill_component = tree[10]
+    cdef const Py_ssize_t[:] fill_pair = tree[11], fill_place = tree[12]
+    cdef const unsigned char[:] revolute = flags(tree[2]), joint_unbounded = flags(tree[3])
+    cdef const unsigned char[:] is_angular = flags(angular), column_unbounded = flags(unbounded)
+    cdef const double[:, :, :] constants = tree[4], frame_constants = tree[6]
+    cdef Py_ssize_t count = q.shape[0], nv = entry.shape[0], size = free.shape[0], joints = parents.shape[0]
+    cdef Py_ssize_t frames = frame_joint.shape[0], rows = child.shape[0] + task_rows.shape[0]
+    cdef Py_ssize_t equations = child.shape[0] + poses.shape[1], n, r, c, i, iteration
+    cdef double cosine, sine, first, second, largest
+    cdef bint any_active
+    moved_array = np.array(q, dtype=float, order="C")
+    converged_array = np.zeros(count, dtype=np.bool_)
+    norms_array = np.full(count, np.inf)
+    matrices_array = np.zeros((count, rows, size))
+    cdef double[:, ::1] moved = moved_array
+    cdef unsigned char[::1] converged = converged_array.view(np.uint8)
+    cdef unsigned char[::1] active = np.ones(count, dtype=np.uint8)
+    cdef double[::1] norms = norms_array
+    cdef double[:, :, ::1] matrices = matrices_array
+    cdef double[::1] residual = np.empty(equations)
+    cdef double[:, ::1] work = np.empty((size, size)), step = np.empty((size, 1))
+    cdef double[:, ::1] joint_rotations = np.zeros((joints, 9)), joint_origins = np.zeros((joints, 3))
+    cdef double[:, ::1] joint_axes = np.zeros((joints, 3)), positions = np.empty((frames, 3))
+    cdef double[:, :, ::1] rotations = np.empty((frames, 3, 3))
+    cdef double[::1] jacobian = np.zeros(jacobian_size)
+    cdef double[:, ::1] axes = np.empty((nv, 3)), origins = np.empty((nv, 3))
+    cdef const double[:, :, :] jacobian_rows = np.asarray(jacobian).reshape((-1, 6, nv))
+    joint_rotations[0, 0] = joint_rotations[0, 4] = joint_rotations[0, 8] = 1.0
+    with nogil:
+        for iteration in range(iterations):
+            any_active = False
+            for n in range(count):
+                if not active[n]:
+                    continue
+                any_active = True
+                configuration_states(moved[n], parents, idx_q, revolute, joint_unbounded, constants, frame_joint,
+                                     frame_constants, column_joint, pair_frame, pair_column, fill_component,
+                                     fill_pair, fill_place, joint_rotations, joint_origins, joint_axes, positions,
+                                     rotations, jacobian, axes, origins)
+                _fill_system(positions, rotations, jacobian_rows, poses[n], child, parent, component, task_rows,
+                             is_angular, free, residual, matrices[n])
+                norms[n] = _largest(residual)
+                active[n] = False
+                if norms[n] < tolerance:
+                    converged[n] = True
+                    continue
+                for r in range(size):
+                    step[r, 0] = -residual[r]
+                    for c in range(size):
+                        work[r, c] = matrices[n, r, c]
+                if not solve_in_place(work, step):
+                    continue  # singular: failed
+                largest = _largest(step[:, 0])
+                if not largest <= largest_step:  # also NaN
+                    continue
+                for c in range(size):
+                    i = entry[free[c]]
+                    if column_unbounded[free[c]]:
+                        cosine, sine = cos(step[c, 0]), sin(step[c, 0])
+                        first, second = moved[n, i], moved[n, i + 1]
+                        moved[n, i] = cosine * first - sine * second
+                        moved[n, i + 1] = sine * first + cosine * second
+                    else:
+                        moved[n, i] += step[c, 0]
+                if largest < accept_step:
+                    converged[n] = True
+                else:
+                    active[n] = True
+            if not any_active:
+                break
+    return moved_array, converged_array, matrices_array[:, :equations], norms_array

@@ -1,0 +1,210 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False, cdivision=True
+"""Compiled loops of :mod:`redres.model.tree_kinematics`: one pass over configurations and joints.
+
+The formulas are those of :mod:`~redres.model.tree_kinematics`; the index arrays that say which
+Jacobian entries to fill come from :class:`~redres.model.tree_kinematics.TreeKinematics`, which
+builds them once per model (and per row request). Built with the package (Cython).
+"""
+
+import numpy as np
+
+from libc.math cimport atan2, cos, sin
+
+
+cdef inline double _cross_component(const double* a, const double* b, Py_ssize_t k) noexcept nogil:
+    """Component k of a x b."""
+    cdef Py_ssize_t k1 = (k + 1) % 3, k2 = (k + 2) % 3
+    return a[k1] * b[k2] - a[k2] * b[k1]
+
+
+cdef inline void _cross_into(double* out, const double* a, const double* b) noexcept nogil:
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+cdef const unsigned char[:] flags(object mask):
+    """A boolean array as bytes (no copy where it is already one)."""
+    return np.ascontiguousarray(mask, dtype=np.bool_).view(np.uint8)
+
+
+cdef void configuration_states(const double[:] q, const Py_ssize_t[:] parents, const Py_ssize_t[:] idx_q,
+                               const unsigned char[:] revolute, const unsigned char[:] unbounded,
+                               const double[:, :, :] constants, const Py_ssize_t[:] frame_joint,
+                               const double[:, :, :] frame_constants, const Py_ssize_t[:] column_joint,
+                               const Py_ssize_t[:] pair_frame, const Py_ssize_t[:] pair_column,
+                               const Py_ssize_t[:] fill_component, const Py_ssize_t[:] fill_pair,
+                               const Py_ssize_t[:] fill_place, double[:, ::1] joint_rotations,
+                               double[:, ::1] joint_origins, double[:, ::1] joint_axes, double[:, ::1] positions,
+                               double[:, :, ::1] rotations, double[::1] jacobian, double[:, ::1] axes,
+                               double[:, ::1] origins) noexcept nogil:
+    """One configuration's frame states (see :func:`frame_states`); ``joint_rotations`` (joints, 9),
+    ``joint_origins`` and ``joint_axes`` (joints, 3) are scratch whose row 0 (the universe) holds
+    I, 0, 0. Only the ``fill_place`` entries of ``jacobian`` are written."""
+    cdef Py_ssize_t joints = parents.shape[0], frames = frame_joint.shape[0], nv = column_joint.shape[0]
+    cdef Py_ssize_t i, r, col, s, e, k, pair, parent, joint, frame
+    cdef double angle, sine, versine, value
+    cdef double moved[11]
+    cdef double offset[3]
+    for i in range(1, joints):
+        parent = parents[i]
+        if unbounded[i]:
+            angle = atan2(q[idx_q[i] + 1], q[idx_q[i]])
+        else:
+            angle = q[idx_q[i]]
+        if revolute[i]:
+            sine, versine = sin(angle), 1.0 - cos(angle)
+        else:
+            sine, versine = 0.0, 0.0
+        for r in range(3):  # row r of R_p [R0, R0 K, R0 K^2, R0 a, t0], then of R_i
+            for col in range(11):
+                moved[col] = (joint_rotations[parent, 3 * r] * constants[i, col, 0]
+                              + joint_rotations[parent, 3 * r + 1] * constants[i, col, 1]
+                              + joint_rotations[parent, 3 * r + 2] * constants[i, col, 2])
+            for col in range(3):
+                joint_rotations[i, 3 * r + col] = moved[col] + sine * moved[3 + col] + versine * moved[6 + col]
+            joint_axes[i, r] = moved[9]
+            joint_origins[i, r] = joint_origins[parent, r] + moved[10] + (0.0 if revolute[i] else moved[9] * angle)
+    for s in range(frames):
+        joint = frame_joint[s]
+        for r in range(3):
+            for col in range(3):
+                rotations[s, r, col] = (joint_rotations[joint, 3 * r] * frame_constants[s, col, 0]
+                                        + joint_rotations[joint, 3 * r + 1] * frame_constants[s, col, 1]
+                                        + joint_rotations[joint, 3 * r + 2] * frame_constants[s, col, 2])
+            positions[s, r] = (joint_origins[joint, r] + joint_rotations[joint, 3 * r] * frame_constants[s, 3, 0]
+                               + joint_rotations[joint, 3 * r + 1] * frame_constants[s, 3, 1]
+                               + joint_rotations[joint, 3 * r + 2] * frame_constants[s, 3, 2])
+    for col in range(nv):
+        for r in range(3):
+            axes[col, r] = joint_axes[column_joint[col], r]
+            origins[col, r] = joint_origins[column_joint[col], r]
+    for e in range(fill_place.shape[0]):
+        k, pair = fill_component[e], fill_pair[e]
+        col, frame = pair_column[pair], pair_frame[pair]
+        if not revolute[column_joint[col]]:
+            value = axes[col, k] if k < 3 else 0.0
+        elif k < 3:
+            for r in range(3):
+                offset[r] = positions[frame, r] - origins[col, r]
+            value = _cross_component(&axes[col, 0], offset, k)
+        else:
+            value = axes[col, k - 3]
+        jacobian[fill_place[e]] = value
+
+
+def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssize_t[:] idx_q, revolute,
+                 unbounded, const double[:, :, :] constants, const Py_ssize_t[:] frame_joint,
+                 const double[:, :, :] frame_constants, const Py_ssize_t[:] column_joint,
+                 const Py_ssize_t[:] pair_frame, const Py_ssize_t[:] pair_column,
+                 const Py_ssize_t[:] fill_component, const Py_ssize_t[:] fill_pair, const Py_ssize_t[:] fill_place,
+                 Py_ssize_t jacobian_size):
+    """Frame placements and LWA Jacobians at configurations q (N, nq).
+
+    Args:
+        parents, idx_q, revolute, unbounded: Per joint (index 0: the universe): parent joint, first
+            configuration entry, whether it is revolute (else prismatic) and unbounded (its
+            configuration (cos, sin) of the angle).
+        constants: Per joint, the columns of [R0, R0 K, R0 K^2, R0 a, t0] (K: the axis' cross
+            matrix), shape (njoints, 11, 3).
+        frame_joint, frame_constants: Per frame, its joint and the columns of [R0 | t0] (F, 4, 3).
+        column_joint: The joint of each velocity column (nv,).
+        pair_frame, pair_column: (frame, supporting column) pairs.
+        fill_component, fill_pair, fill_place: Jacobian entries to fill: row component 0-5, pair,
+            and place in the flat (F * 6 * nv) Jacobian of a configuration.
+
+    Returns:
+        Frame positions (N, F, 3), rotations (N, F, 3, 3), Jacobians (N, F * 6 * nv), world axes
+        and origins of the velocity columns' joints (N, nv, 3).
+    """
+    cdef Py_ssize_t count = q.shape[0], joints = parents.shape[0], frames = frame_joint.shape[0]
+    cdef Py_ssize_t nv = column_joint.shape[0], n
+    cdef const unsigned char[:] is_revolute = flags(revolute), is_unbounded = flags(unbounded)
+    result = (np.empty((count, frames, 3)), np.empty((count, frames, 3, 3)), np.zeros((count, jacobian_size)),
+              np.empty((count, nv, 3)), np.empty((count, nv, 3)))
+    cdef double[:, :, ::1] positions = result[0], axes = result[3], origins = result[4]
+    cdef double[:, :, :, ::1] rotations = result[1]
+    cdef double[:, ::1] jacobians = result[2]
+    cdef double[:, ::1] joint_rotations = np.zeros((joints, 9)), joint_origins = np.zeros((joints, 3))
+    cdef double[:, ::1] joint_axes = np.zeros((joints, 3))
+    joint_rotations[0, 0] = joint_rotations[0, 4] = joint_rotations[0, 8] = 1.0
+    with nogil:
+        for n in range(count):
+            configuration_states(q[n], parents, idx_q, is_revolute, is_unbounded, constants, frame_joint,
+                                 frame_constants, column_joint, pair_frame, pair_column, fill_component, fill_pair,
+                                 fill_place, joint_rotations, joint_origins, joint_axes, positions[n], rotations[n],
+                                 jacobians[n], axes[n], origins[n])
+    return result
+
+
+def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] axes, const double[:, :, :] origins,
+                       const double[:, :, :] velocity, const Py_ssize_t[:] column_order,
+                       const Py_ssize_t[:] column_parent, column_revolute, const Py_ssize_t[:] frame_column,
+                       const Py_ssize_t[:] pair_frame, const Py_ssize_t[:] pair_column,
+                       const Py_ssize_t[:] source_component, const Py_ssize_t[:] source_pair,
+                       const Py_ssize_t[:] place, Py_ssize_t size):
+    """Time derivatives of LWA Jacobian entries along joint velocities (N, D, nv), shape (N, D, size).
+
+    Args:
+        positions, axes, origins: From :func:`frame_states`.
+        column_order, column_parent: The velocity columns, parents first, and each one's parent
+            column (nv: the universe, at rest).
+        column_revolute: Whether each column's joint is revolute (nv,).
+        frame_column: The column of each frame's joint (nv for the universe).
+        source_component, source_pair, place: Entries to fill: component 0-5, (frame, column) pair
+            and place in the flat output of a configuration and velocity.
+    """
+    cdef Py_ssize_t count = velocity.shape[0], directions = velocity.shape[1], nv = velocity.shape[2]
+    cdef Py_ssize_t n, d, a, col, parent, r, e, k, pair, frame, body
+    cdef double rate, value
+    cdef const unsigned char[:] revolute = flags(column_revolute)
+    result = np.zeros((count, directions, size))
+    cdef double[:, :, ::1] out = result
+    # angular velocity of each column's body and its linear velocity at the world origin; the last: the universe
+    cdef double[:, ::1] omega = np.zeros((nv + 1, 3)), linear = np.zeros((nv + 1, 3))
+    cdef double[:, ::1] turning = np.zeros((nv, 3)), origin_velocity = np.zeros((nv, 3))
+    cdef double frame_velocity[3]
+    cdef double offset[3]
+    cdef double axis[3]
+    cdef double origin[3]
+    cdef double point[3]
+    with nogil:
+        for n in range(count):
+            for d in range(directions):
+                for a in range(column_order.shape[0]):
+                    col = column_order[a]
+                    parent, rate = column_parent[col], velocity[n, d, col]
+                    for r in range(3):
+                        axis[r], origin[r] = axes[n, col, r], origins[n, col, r]
+                    if revolute[col]:
+                        _cross_into(offset, origin, axis)  # o x w: the linear part at the world origin
+                        for r in range(3):
+                            omega[col, r] = omega[parent, r] + axis[r] * rate
+                            linear[col, r] = linear[parent, r] + offset[r] * rate
+                    else:
+                        for r in range(3):
+                            omega[col, r] = omega[parent, r]
+                            linear[col, r] = linear[parent, r] + axis[r] * rate
+                    _cross_into(&turning[col, 0], &omega[col, 0], axis)
+                    _cross_into(offset, &omega[col, 0], origin)
+                    for r in range(3):
+                        origin_velocity[col, r] = linear[col, r] + offset[r]
+                for e in range(place.shape[0]):
+                    k, pair = source_component[e], source_pair[e]
+                    col, frame = pair_column[pair], pair_frame[pair]
+                    if not revolute[col]:
+                        value = turning[col, k] if k < 3 else 0.0
+                    elif k >= 3:
+                        value = turning[col, k - 3]
+                    else:
+                        body = frame_column[frame]
+                        for r in range(3):
+                            point[r], axis[r] = positions[n, frame, r], axes[n, col, r]
+                        _cross_into(frame_velocity, &omega[body, 0], point)
+                        for r in range(3):
+                            frame_velocity[r] += linear[body, r] - origin_velocity[col, r]
+                            offset[r] = positions[n, frame, r] - origins[n, col, r]
+                        value = (_cross_component(&turning[col, 0], offset, k)
+                                 + _cross_component(axis, frame_velocity, k))
+                    out[n, d, place[e]] = value
+    return result
