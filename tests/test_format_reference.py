@@ -127,7 +127,8 @@ def test_every_accepted_config_key_is_documented(tmp_path):
         keys = {key.split(".", 1)[1] for key in documented if key.startswith(f"{section}.")}
         assert _known_from_error(unknown_key.value) <= keys, section
     documented_costs = {key.split(".", 1)[1] for key in documented if key.startswith("costs.")}
-    assert documented_costs == set(COSTS.available())
+    # redres's own costs (a test may have registered one of its own before)
+    assert documented_costs == {name for name in COSTS.available() if COSTS.get(name).__module__.startswith("redres.")}
 
 
 # ---------------------------------------------------------------- plan files
