@@ -1,10 +1,12 @@
 """Running plans on drives: the adapter interface, its backends, and what they share.
 
-Backends (:data:`BACKENDS`): ``sim`` (ideal in-process drives, no dependency).
+Backends (:data:`BACKENDS`): ``sim`` (ideal in-process drives, no dependency) and
+``epos2`` (maxon EPOS2 over CANopen; ``pip install 'redres[epos2]'``).
 """
 
 from __future__ import annotations
 
+from ..exceptions import BackendNotFound
 from .hardware_file import AxisConfig, HardwareConfig, bundled_hardware, load_hardware
 from .interface import BACKENDS, DriveBackend, open_backend
 from .preflight import AxisLimits, axis_limits, check_trajectory
@@ -14,6 +16,22 @@ from .trajectory import JointTrajectory, trajectory_from_plan
 from .units import AxisUnits
 
 BACKENDS.register("sim")(SimBackend)
+
+_EPOS2_DEPENDENCIES = ("canopen", "can")
+
+
+@BACKENDS.register("epos2")
+def _epos2_backend(names, hardware=None, **options) -> DriveBackend:
+    """The EPOS2 backend, imported when asked for (its dependencies are an extra)."""
+    try:
+        from .epos2_backend import Epos2Backend
+    except ImportError as error:
+        if error.name not in _EPOS2_DEPENDENCIES:
+            raise
+        raise BackendNotFound(f"the epos2 backend needs the {error.name!r} package: "
+                              "pip install 'redres[epos2]'") from None
+    return Epos2Backend(names, hardware=hardware, **options)
+
 
 __all__ = ["BACKENDS", "AxisConfig", "AxisLimits", "AxisUnits", "DriveBackend", "HardwareConfig", "JointTrajectory",
            "RunLog", "SimBackend", "axis_limits", "bundled_hardware", "check_trajectory", "load_hardware", "load_log",

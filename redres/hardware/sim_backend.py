@@ -13,6 +13,8 @@ import numpy as np
 
 from ..exceptions import HardwareError
 from .interface import DriveBackend, SampleCallback
+from .motion_profile import step_towards
+from .preflight import INTERPOLATION_ALLOWANCE
 
 STEP = 1e-3
 """The simulated drives' control period [s]."""
@@ -41,8 +43,8 @@ class SimBackend(DriveBackend):
         self._connected = True
 
     def configure(self, limits) -> None:
-        self._speed, self._acceleration = np.array(limits.velocity), np.array(limits.acceleration)
-        self._lower, self._upper = np.array(limits.lower), np.array(limits.upper)
+        self._speed = np.minimum(limits.velocity * (1 + INTERPOLATION_ALLOWANCE), limits.drive_velocity)
+        self._acceleration = np.array(limits.acceleration)
 
     def enable(self) -> None:
         self._require(connected=True)
@@ -74,18 +76,9 @@ class SimBackend(DriveBackend):
         self._velocity[:] = 0.0
 
     def _step(self, target: np.ndarray, brake: bool) -> None:
-        """One control period towards ``target``: the velocity that reaches it at the period's
-        end, within the speed and acceleration limits (and, with ``brake``, slow enough to stop
-        there: a move to rest)."""
-        distance = target - self._position
-        wanted = reaching = distance / STEP
-        if brake:
-            stopping = np.sqrt(2.0 * np.where(distance == 0.0, 0.0, self._acceleration * np.abs(distance)))
-            wanted = np.clip(wanted, -stopping, stopping)
-        room = self._acceleration * STEP
-        velocity = np.clip(np.clip(wanted, self._velocity - room, self._velocity + room), -self._speed, self._speed)
-        self._position = np.where(velocity == reaching, target, self._position + velocity * STEP)
-        self._velocity = velocity
+        """One control period towards ``target`` (``brake``: a move to rest there)."""
+        self._position, self._velocity = step_towards(self._position, self._velocity, target, self._speed,
+                                                      self._acceleration, STEP, brake)
 
     def positions(self) -> np.ndarray:
         return self._position.copy()
