@@ -307,6 +307,9 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--out", default="compare", metavar="FOLDER",
                          help="folder for the table and plots (default compare/, created if missing)")
     compare.set_defaults(run=_command_compare)
+
+    from .hardware.command import add_parser as add_run_parser
+    add_run_parser(commands)
     return parser
 
 

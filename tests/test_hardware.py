@@ -5,17 +5,41 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_variant
 
 import redres
-from redres.exceptions import BackendNotFound, ConfigError, HardwareError, NotWithinLimits
-from redres.hardware import (AxisUnits, JointTrajectory, RunLog, SimBackend, axis_limits, bundled_hardware,
-                             check_trajectory, load_hardware, load_log, open_backend, trajectory_from_plan)
+from redres.cli import main
+from redres.exceptions import (
+    BackendNotFound,
+    ConfigError,
+    DriveFault,
+    HardwareError,
+    NotWithinLimits,
+)
+from redres.hardware import (
+    AxisUnits,
+    JointTrajectory,
+    RunLog,
+    SimBackend,
+    axis_limits,
+    bundled_hardware,
+    check_trajectory,
+    load_hardware,
+    load_log,
+    open_backend,
+    trajectory_from_plan,
+)
+from redres.hardware.epos2_objects import HALT
 from redres.hardware.pvt import hermite, pack_record, unpack_record
-
-from conftest import load_variant
+from redres.hardware.runner import run_plan
+from redres.hardware.simulated_drive import SimulatedDrives
 
 HARDWARE = bundled_hardware("3prrr")
 
@@ -116,8 +140,8 @@ def _edited(tmp_path, old: str, new: str):
     ("node_id = 6", "node_id = 100", "is the host's"),
     ("lead_m = 0.010\n", "lead_m = 0.005\n", "mechanicalReduction is 2199.11"),
     ("encoder_cpt = 1024           # 1433.6", "encoder_count = 1024  # 1433.6", "unknown keys ['encoder_count']"),
-    ("direction = 1\noffset_qc = 0\nmax_velocity_rpm = 4500      # 0.214", "direction = 2\noffset_qc = 0\n"
-     "max_velocity_rpm = 4500      # 0.214", "direction must be 1 or -1"),
+    ("direction = 1\noffset_qc = 0\nmax_velocity_rpm = 4500      # 0.214",
+     ("direction = 2\noffset_qc = 0\nmax_velocity_rpm = 4500      # 0.214"), "direction must be 1 or -1"),
     ("record_period_ms = 10", "record_period_ms = 300", "record_period_ms must be in [1, 255]"),
 ])
 def test_hardware_file_errors_name_the_fault(tmp_path, robot, old, new, message):
@@ -226,8 +250,7 @@ def test_sim_backend_keeps_to_its_limits_and_stops_on_exit(robot, plan, hardware
     drives = SimBackend(robot.actuated_names)
     halts = []
     drives.halt = lambda: halts.append(True)  # what the context manager calls on the way out
-    with pytest.raises(RuntimeError):
-        with drives:
+    with pytest.raises(RuntimeError), drives:
             drives.configure(limits)
             drives.enable()
             start = drives.positions()
@@ -244,6 +267,126 @@ def test_sim_backend_keeps_to_its_limits_and_stops_on_exit(robot, plan, hardware
     assert np.all(acceleration <= limits.acceleration * (1 + 1e-9))
 
 
-def test_unknown_backend():
-    with pytest.raises(BackendNotFound, match="known: sim"):
+def test_unknown_backend_and_missing_extra(monkeypatch):
+    with pytest.raises(BackendNotFound, match="known: epos2, sim"):
         open_backend("ethercat", ["a"])
+    monkeypatch.setitem(sys.modules, "canopen", None)  # as if not installed
+    monkeypatch.delitem(sys.modules, "redres.hardware.epos2_backend", raising=False)
+    with pytest.raises(BackendNotFound, match=r"pip install 'redres\[epos2\]'"):
+        open_backend("epos2", ["a"])
+
+
+# ------------------------------------------------------------------ EPOS2 over CANopen, on simulated drives
+_CHANNEL = iter(range(10**6))
+
+
+def _virtual(tmp_path, text: str | None = None) -> tuple[str, Path]:
+    """A copy of the bundled hardware file on a new virtual channel; its channel and path."""
+    channel = f"redres-test-{next(_CHANNEL)}"
+    text = (text or HARDWARE.read_text()).replace('interface = "socketcan"', 'interface = "virtual"').replace(
+        'channel = "can0"', f'channel = "{channel}"')
+    path = tmp_path / f"{channel}.toml"
+    path.write_text(text)
+    return channel, path
+
+
+def test_plan_runs_on_six_simulated_epos2_drives(tmp_path, robot, plan):
+    channel, path = _virtual(tmp_path)
+    hardware = load_hardware(path, robot)
+    trajectory = trajectory_from_plan(plan, hardware.record_period_ms / 1e3)
+    # the motors start 20 mrad / 2 mm from the first point: the move there runs in Profile Position Mode
+    drives = SimulatedDrives(hardware, channel, start=trajectory.position[0] - np.r_[0.02, 0.02, 0.02, 2e-3, 2e-3, 2e-3])
+    report = run_plan(plan, robot, "epos2", hardware=path, simulated_drives=drives, log=tmp_path / "run.npz")
+    times_ms = np.rint(trajectory.t * 1e3).astype(int)
+    for j, axis in enumerate(hardware.axes):
+        drive = drives.drives[axis.actuator]
+        counts = axis.units.counts(trajectory.position[:, j])
+        rpm = np.rint(axis.units.rpm(trajectory.velocity[:, j])).astype(int)
+        spans = np.r_[np.diff(times_ms), 0]
+        assert drive.records == list(zip(counts.tolist(), rpm.tolist(), spans.tolist())), axis.actuator  # all, in order
+        assert drive.underflows == 0 and drive.fill_range[0] >= 2 and drive.fill_range[1] <= 64
+        assert abs(drive.actual - axis.units.counts(plan.actuated[-1, j])) <= 1  # within one quadcount
+    assert np.all(np.abs(report.final - plan.actuated[-1]) * [a.units.counts_per_unit for a in hardware.axes] <= 1.0)
+    arrays, names, meta = load_log(tmp_path / "run.npz")
+    assert names == robot.actuated_names and meta["outcome"] == "completed" and meta["backend"] == "epos2"
+    t = arrays["t"]
+    assert t[0] < 0.02 and t[-1] > trajectory.duration - 0.02 and np.median(np.diff(t)) <= 0.010  # 100 Hz or more
+    error_qc = np.abs(arrays["measured"] - arrays["reference"]) * np.abs([a.units.counts_per_unit
+                                                                         for a in hardware.axes])
+    assert error_qc.max() <= hardware.following_error_qc
+
+
+@pytest.mark.parametrize("fault, text", [("emcy", "EMCY 0x2310 over-current"), ("heartbeat-loss", "heartbeat lost"),
+                                         ("underflow", "underflow"), ("following-error", "following error")])
+def test_injected_fault_halts_every_axis_and_keeps_the_log(tmp_path, robot, plan, fault, text):
+    channel, path = _virtual(tmp_path)
+    hardware = load_hardware(path, robot)
+    trajectory = trajectory_from_plan(plan, hardware.record_period_ms / 1e3)
+    drives = SimulatedDrives(hardware, channel, start=trajectory.position[0])
+    drives.inject(fault, 0.5, "zeta_1")  # zeta_1 moves at its 0.2 m/s then
+    log = tmp_path / "run.npz"
+    with pytest.raises(DriveFault) as error:
+        run_plan(plan, robot, "epos2", hardware=path, simulated_drives=drives, log=log)
+    message = str(error.value)
+    assert "\n" not in message and message.startswith("zeta_1 (node 4)") and text in message
+    assert "every axis halted" in message and error.value.axis == "zeta_1"
+    for name, drive in drives.drives.items():
+        assert drive.velocity == 0.0, name  # at rest
+        assert drive.state == "fault" or HALT in drive.commands, name  # faulted, or told to halt
+        assert len(drive.records) < len(trajectory.t)  # stopped before the end of the stream
+    arrays, _, meta = load_log(log)  # on disk, whole
+    assert meta["outcome"] == "fault" and meta["fault"] == message
+    assert arrays["t"].shape[0] == arrays["measured"].shape[0] == arrays["reference"].shape[0] > 40
+    assert 0.45 < arrays["t"][-1] < 0.5 + hardware.heartbeat_timeout_ms / 1e3 + 0.5
+
+
+def test_command_line_run_and_fault_exit(tmp_path, robot, plan, capsys):
+    plan_file = plan.save(tmp_path / "plan.npz")
+    assert main(["run", str(plan_file), "--backend", "sim", "--log", str(tmp_path / "sim.npz")]) == 0
+    assert "completed" in capsys.readouterr().out
+    arrays, _, meta = load_log(tmp_path / "sim.npz")
+    assert meta["outcome"] == "completed" and np.abs(arrays["measured"] - arrays["reference"]).max() < 1e-6
+    status = main(["run", str(plan_file), "--backend", "epos2", "--simulated-drives", "--inject", "emcy@0.3:theta_2",
+                   "--log", str(tmp_path / "epos2.npz")])
+    error = capsys.readouterr().err
+    assert status == 2 and error.count("\n") == 1 and "theta_2 (node 2)" in error and "over-current" in error
+    assert load_log(tmp_path / "epos2.npz")[2]["outcome"] == "fault"
+    assert main(["run", str(plan_file), "--inject", "sparks@1"]) == 2
+    assert "FAULT one of emcy, heartbeat-loss, underflow, following-error" in capsys.readouterr().err
+
+
+def _faster_plan(plan, factor):
+    return dataclasses.replace(plan, t=plan.t / factor)
+
+
+@pytest.mark.parametrize("case", ["beyond a limit", "unknown actuator", "duplicate node id", "unreachable bus"])
+def test_refused_runs_send_no_motion(tmp_path, robot, plan, case):
+    channel, path = _virtual(tmp_path)
+    hardware = load_hardware(path, robot)
+    drives = SimulatedDrives(hardware, channel, start=plan.actuated[0])
+    run, expected = plan, (NotWithinLimits, ConfigError, ConfigError, HardwareError)[
+        ["beyond a limit", "unknown actuator", "duplicate node id", "unreachable bus"].index(case)]
+    if case == "beyond a limit":
+        run, message = _faster_plan(plan, 2.0), "zeta_1: velocity"
+    elif case == "unknown actuator":
+        path.write_text(path.read_text().replace('actuator = "zeta_3"', 'actuator = "zeta_4"'))
+        message = "no actuator 'zeta_4'"
+    elif case == "duplicate node id":
+        path.write_text(path.read_text().replace("node_id = 6", "node_id = 2"))
+        message = "node_id 2 is also the drive of 'theta_2'"
+    else:
+        path.write_text(path.read_text().replace(f'channel = "{channel}"', 'channel = "nobody-listens"'))
+        message = "theta_1 (node 1) does not answer on virtual channel 'nobody-listens'"
+    with drives:
+        with pytest.raises(expected, match=re.escape(message)):
+            run_plan(run, robot, "epos2", hardware=path)
+        time.sleep(0.05)
+    for drive in drives.drives.values():
+        assert drive.moved == [] and drive.records == [] and drive.commands == []
+
+
+def test_a_bus_that_cannot_be_opened(tmp_path, robot, plan):
+    path = tmp_path / "hardware.toml"
+    path.write_text(HARDWARE.read_text().replace('channel = "can0"', 'channel = "no-such-can9"'))
+    with pytest.raises(HardwareError, match="cannot open the CAN bus \\(socketcan channel 'no-such-can9'\\)"):
+        run_plan(plan, robot, "epos2", hardware=path)

@@ -10,7 +10,6 @@ in Interpolated Position Mode, records by RPDO, feedback by TPDO. Any fault of a
 from __future__ import annotations
 
 import struct
-import threading
 import time
 from collections import deque
 
@@ -59,7 +58,6 @@ class Epos2Backend(DriveBackend):
         self.network: canopen.Network | None = None
         self.nodes: list[canopen.RemoteNode] = []
         self._heartbeat_task = None
-        self._lock = threading.Lock()
         self._faults: deque = deque()
         self._emcy: dict[int, str] = {}
         self._heartbeats: dict[int, float] = {}
@@ -121,7 +119,8 @@ class Epos2Backend(DriveBackend):
             data = self.nodes[j].sdo.upload(index, subindex)
         except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as error:
             raise HardwareError(f"{self._where(j)}: reading 0x{index:04X}:{subindex}: {error}") from None
-        return struct.unpack(_FORMATS.get(index, "<I")[:2], data[:struct.calcsize(_FORMATS.get(index, "<I"))])[0]
+        fmt = _FORMATS.get(index, "<I")
+        return struct.unpack(fmt, data[:struct.calcsize(fmt)])[0]
 
     def _write(self, j: int, index: int, subindex: int, value: int, fmt: str | None = None) -> None:
         fmt = fmt or _FORMATS[index]
@@ -188,8 +187,20 @@ class Epos2Backend(DriveBackend):
         if self._faults:
             j, text = self._faults[0]
             self.halt()
+            if text.startswith(od.emcy_text(0xFF0C)):
+                text += self._buffer_cause(j)
             raise DriveFault(f"{self._where(j)} {when}: {text}; every axis halted", axis=self.axes[j].actuator,
                              time=None if self._run_start is None else time.time() - self._run_start)
+
+    def _buffer_cause(self, j: int) -> str:
+        """What the buffer status says of an interpolation error, if the drive still answers."""
+        try:
+            status = self._read(j, od.IPM_BUFFER, 1)
+        except HardwareError:
+            return ""
+        causes = [name for bit, name in ((od.UNDERFLOW_ERROR, "buffer underflow"),
+                                         (od.OVERFLOW_ERROR, "buffer overflow")) if status & bit]
+        return f" ({', '.join(causes) or 'no buffer error'}; 0x20C4:1 = 0x{status:04X})"
 
     def _wait(self, what: str, done, timeout: float) -> None:
         end = time.monotonic() + timeout
@@ -210,9 +221,8 @@ class Epos2Backend(DriveBackend):
             ends = sorted(int(c) for c in axis.units.counts([limits.lower[k], limits.upper[k]]))
             self._write(j, od.SOFTWARE_LIMITS, 1, ends[0])
             self._write(j, od.SOFTWARE_LIMITS, 2, ends[1])
-            rpm = min(axis.max_velocity_rpm, abs(float(axis.units.rpm(limits.drive_velocity[k])))
-                      if np.isfinite(limits.drive_velocity[k]) else axis.max_velocity_rpm)
-            self._write(j, od.MAX_PROFILE_VELOCITY, 0, int(np.ceil(rpm)))
+            rpm = axis.max_velocity_rpm
+            self._write(j, od.MAX_PROFILE_VELOCITY, 0, int(rpm))
             self._write(j, od.MAX_ACCELERATION, 0, int(np.ceil(axis.max_acceleration_rpm_s)))
             self._write(j, od.FOLLOWING_ERROR_WINDOW, 0, hardware.following_error_qc)
             self._write(j, od.QUICK_STOP_DECELERATION, 0, int(hardware.quick_stop_rpm_s))

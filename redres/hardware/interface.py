@@ -84,7 +84,7 @@ class DriveBackend(ABC):
     def close(self) -> None:
         """Release the drives and the bus (idempotent)."""
 
-    def __enter__(self) -> "DriveBackend":
+    def __enter__(self) -> DriveBackend:  # noqa: PYI034 (3.10 has no typing.Self)
         self.connect()
         return self
 

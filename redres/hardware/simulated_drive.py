@@ -17,6 +17,7 @@ stops), ``underflow`` (the drive drops the records it receives, so its FIFO runs
 from __future__ import annotations
 
 import struct
+import sys
 import threading
 import time
 from collections import deque
@@ -34,6 +35,9 @@ FAULTS = ("emcy", "heartbeat-loss", "underflow", "following-error")
 """The faults that can be injected."""
 TICK = 1e-3
 """Wanted time between two runs of the drives [s]."""
+SWITCH_INTERVAL = 5e-4
+"""Python's thread switch interval while drives run [s] (the default 5 ms would let the
+host's threads hold the drives' thread off for that long at each wake-up)."""
 
 
 @dataclass
@@ -83,6 +87,7 @@ class SimulatedDrive:
     underflows: int = 0
     injections: list = field(default_factory=list)
     commands: list = field(default_factory=list)
+    settings: dict = field(default_factory=dict)
 
     @property
     def statusword(self) -> int:
@@ -131,12 +136,14 @@ class SimulatedDrives:
                 drive.position = drive.actual = float(axis.units.counts(start[j]))
             self.drives[axis.actuator] = drive
 
-    def __enter__(self) -> "SimulatedDrives":
+    def __enter__(self) -> SimulatedDrives:  # noqa: PYI034 (3.10 has no typing.Self)
         # the drives stamp their feedback with the time they sampled it, as a CAN controller would
         self.network.connect(interface="virtual", channel=self.channel, receive_own_messages=False,
                              preserve_timestamps=True)
         for drive in self.drives.values():
             self._attach(drive)
+        self._switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch_interval, SWITCH_INTERVAL))
         self._running.set()
         self._thread = threading.Thread(target=self._run, name="simulated EPOS2 drives", daemon=True)
         self._thread.start()
@@ -150,6 +157,7 @@ class SimulatedDrives:
         self._running.clear()
         if self._thread is not None:
             self._thread.join()
+        sys.setswitchinterval(self._switch_interval)
         for drive in self.drives.values():
             drive.node.nmt.stop_heartbeat()
         self.network.disconnect()
@@ -192,9 +200,9 @@ class SimulatedDrives:
             if index == od.MODE_DISPLAY:
                 return drive.mode
             if index == od.POSITION_DEMAND:
-                return int(round(drive.position))
+                return round(drive.position)
             if index == od.POSITION_ACTUAL:
-                return int(round(drive.actual))
+                return round(drive.actual)
             if index == od.FOLLOWING_ERROR_ACTUAL:
                 return int(np.clip(round(drive.position - drive.actual), -32768, 32767))
             if index == od.IPM_BUFFER and subindex == 1:
@@ -207,6 +215,8 @@ class SimulatedDrives:
                stamp: float | None = None) -> None:
         """A write by SDO or RPDO; ``stamp``: the frame's time on the bus (``time.time()``)."""
         with self._lock:
+            # the node stores the data after this callback: keep the new value now
+            drive.settings[(index, subindex)] = self._variable(drive, index, subindex).decode_raw(data)
             if index == od.CONTROLWORD:
                 self._controlword(drive, struct.unpack("<H", data)[0], stamp)
             elif index == od.MODE:
@@ -306,9 +316,16 @@ class SimulatedDrives:
             drive.homed = True
 
     def _int(self, drive: SimulatedDrive, index: int, subindex: int = 0) -> int:
+        """A setting's value: as last written, else the EDS default (kept per drive)."""
+        key = (index, subindex)
+        if key not in drive.settings:
+            drive.settings[key] = self._variable(drive, index, subindex).decode_raw(drive.node.get_data(index, subindex))
+        return drive.settings[key]
+
+    @staticmethod
+    def _variable(drive: SimulatedDrive, index: int, subindex: int):
         entry = drive.node.object_dictionary[index]
-        variable = entry if isinstance(entry, canopen.objectdictionary.ODVariable) else entry[subindex]
-        return variable.decode_raw(drive.node.get_data(index, subindex))
+        return entry if isinstance(entry, canopen.objectdictionary.ODVariable) else entry[subindex]
 
     def _record(self, drive: SimulatedDrive, data: bytes) -> None:
         record = unpack_record(data)

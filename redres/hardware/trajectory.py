@@ -75,6 +75,6 @@ def trajectory_from_plan(plan, period: float) -> JointTrajectory:
     position = np.asarray(plan.actuated, dtype=float)
     velocity = np.gradient(position, t, axis=0, edge_order=2)
     names = list(plan.actuated_names)
-    step = max(1, int(round(period / float(np.median(np.diff(t))))))
+    step = max(1, round(period / float(np.median(np.diff(t)))))
     knots = np.unique(np.r_[np.arange(0, len(t), step), len(t) - 1])
     return JointTrajectory(t=t[knots] - t[0], position=position[knots], velocity=velocity[knots], names=names)
