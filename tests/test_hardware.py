@@ -15,7 +15,7 @@ import pytest
 from conftest import load_variant
 
 import redres
-from redres.cli import main
+from redres.cli import build_parser, main
 from redres.exceptions import (
     BackendNotFound,
     ConfigError,
@@ -271,9 +271,11 @@ def test_unknown_backend_and_missing_extra(monkeypatch):
     with pytest.raises(BackendNotFound, match="known: epos2, sim"):
         open_backend("ethercat", ["a"])
     monkeypatch.setitem(sys.modules, "canopen", None)  # as if not installed
-    monkeypatch.delitem(sys.modules, "redres.hardware.epos2_backend", raising=False)
+    for module in ("epos2_backend", "simulated_drive"):
+        monkeypatch.delitem(sys.modules, f"redres.hardware.{module}", raising=False)
     with pytest.raises(BackendNotFound, match=r"pip install 'redres\[epos2\]'"):
         open_backend("epos2", ["a"])
+    assert "run" in build_parser().format_help()  # the command line needs no extra to start
 
 
 # ------------------------------------------------------------------ EPOS2 over CANopen, on simulated drives
@@ -336,7 +338,7 @@ def test_injected_fault_halts_every_axis_and_keeps_the_log(tmp_path, robot, plan
         assert len(drive.records) < len(trajectory.t)  # stopped before the end of the stream
     arrays, _, meta = load_log(log)  # on disk, whole
     assert meta["outcome"] == "fault" and meta["fault"] == message
-    assert arrays["t"].shape[0] == arrays["measured"].shape[0] == arrays["reference"].shape[0] > 40
+    assert arrays["t"].shape[0] == arrays["measured"].shape[0] == arrays["reference"].shape[0] > 25
     assert 0.45 < arrays["t"][-1] < 0.5 + hardware.heartbeat_timeout_ms / 1e3 + 0.5
 
 

@@ -6,7 +6,7 @@ Backends (:data:`BACKENDS`): ``sim`` (ideal in-process drives, no dependency) an
 
 from __future__ import annotations
 
-from ..exceptions import BackendNotFound
+from .extras import import_epos2_module
 from .hardware_file import AxisConfig, HardwareConfig, bundled_hardware, load_hardware
 from .interface import BACKENDS, DriveBackend, open_backend
 from .preflight import AxisLimits, axis_limits, check_trajectory
@@ -17,20 +17,10 @@ from .units import AxisUnits
 
 BACKENDS.register("sim")(SimBackend)
 
-_EPOS2_DEPENDENCIES = ("canopen", "can")
-
-
 @BACKENDS.register("epos2")
 def _epos2_backend(names, hardware=None, **options) -> DriveBackend:
     """The EPOS2 backend, imported when asked for (its dependencies are an extra)."""
-    try:
-        from .epos2_backend import Epos2Backend
-    except ImportError as error:
-        if error.name not in _EPOS2_DEPENDENCIES:
-            raise
-        raise BackendNotFound(f"the epos2 backend needs the {error.name!r} package: "
-                              "pip install 'redres[epos2]'") from None
-    return Epos2Backend(names, hardware=hardware, **options)
+    return import_epos2_module("epos2_backend").Epos2Backend(names, hardware=hardware, **options)
 
 
 __all__ = ["BACKENDS", "AxisConfig", "AxisLimits", "AxisUnits", "DriveBackend", "HardwareConfig", "JointTrajectory",

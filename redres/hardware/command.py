@@ -18,7 +18,7 @@ EXAMPLES = """examples:
 
 def add_parser(commands) -> argparse.ArgumentParser:
     """Add the ``run`` command to ``commands`` (the subparsers of ``redres``)."""
-    from .simulated_drive import FAULTS
+    from .epos2_objects import FAULTS  # no canopen needed
 
     summary = "run a plan file on drives (ideal simulated ones, or maxon EPOS2 over CANopen)"
     run = commands.add_parser("run", help=summary, description=summary, epilog=EXAMPLES,
@@ -45,7 +45,7 @@ def parse_fault(text: str) -> tuple[str, float, str | None]:
     Raises:
         ArgumentError: Not of that form, or an unknown fault.
     """
-    from .simulated_drive import FAULTS
+    from .epos2_objects import FAULTS  # no canopen needed
 
     fault, _, rest = text.partition("@")
     seconds, _, actuator = rest.partition(":")

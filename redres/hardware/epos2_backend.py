@@ -24,8 +24,8 @@ from .interface import DriveBackend, SampleCallback
 
 SDO_TIMEOUT = 1.0
 """How long the host waits for an SDO answer [s]."""
-STATE_TPDO_MS, BUFFER_TPDO_MS = 5, 10
-"""Event timers of the feedback TPDOs [ms]: positions at 200 Hz, buffer status at 100 Hz."""
+STATE_TPDO_MS, BUFFER_TPDO_MS = 4, 10
+"""Event timers of the feedback TPDOs [ms]: positions at 250 Hz, buffer status at 100 Hz."""
 LOOP = 2e-3
 """The feeder's period [s]."""
 

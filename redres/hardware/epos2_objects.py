@@ -67,6 +67,10 @@ EMCY = {0x0000: "error reset", 0x1000: "generic error", 0x2310: "over-current", 
         0xFF0D: "auto-tuning identification error"}
 
 
+FAULTS = ("emcy", "heartbeat-loss", "underflow", "following-error")
+"""The faults the simulated drives can inject (:mod:`redres.hardware.simulated_drive`)."""
+
+
 def emcy_text(code: int) -> str:
     """``EMCY 0x8611 following error``: an emergency code and what it means."""
     return f"EMCY 0x{code:04X} {EMCY.get(code, 'device-specific error')}"

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import DriveFault, HardwareError, RedresError
+from .extras import import_epos2_module
 from .hardware_file import bundled_hardware, load_hardware
 from .interface import open_backend
 from .preflight import axis_limits, check_trajectory
@@ -92,9 +93,7 @@ def run_plan(plan, robot, backend: str = "sim", hardware: str | os.PathLike | No
             if simulated_drives is not False:
                 simulation = simulated_drives
                 if simulation is True:
-                    from .simulated_drive import SimulatedDrives
-
-                    simulation = SimulatedDrives(config, f"redres-{os.getpid()}-{next(_CHANNELS)}",
+                    simulation = import_epos2_module("simulated_drive").SimulatedDrives(config, f"redres-{os.getpid()}-{next(_CHANNELS)}",
                                                  start=trajectory.position[0])
                 config = dataclasses.replace(config, interface="virtual", channel=simulation.channel)
                 for fault, seconds, actuator in faults:

@@ -28,11 +28,10 @@ import canopen
 import numpy as np
 
 from . import epos2_objects as od
+from .epos2_objects import FAULTS
 from .motion_profile import slow_down, step_towards
 from .pvt import FIFO_SIZE, hermite, unpack_record
 
-FAULTS = ("emcy", "heartbeat-loss", "underflow", "following-error")
-"""The faults that can be injected."""
 TICK = 1e-3
 """Wanted time between two runs of the drives [s]."""
 SWITCH_INTERVAL = 5e-4
