@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 
 from redres.exceptions import ConfigError, NotWithinLimits, QPSubproblemFailed
 from redres.smoothing import Limits, SmoothingProblem, Weights, smooth, solve_ddp, solve_horizon_qp
-from redres.smoothing import banded_qp
+from redres.smoothing import qp_rows
+from redres.smoothing.polish import polish
 from redres.smoothing.banded_qp import solve_banded_qp
 from redres.smoothing.box_qp import ProxsuiteBoxQP
 
@@ -287,13 +288,13 @@ def test_ddp_warm_started_from_banded_stops_within_two_iterations() -> None:
 def test_polish_repairs_a_wrong_active_set() -> None:
     problem = SmoothingProblem.build(reference(150), DT, limits=Limits(jerk=25.0))
     optimum = solve_banded_qp(problem)
-    data = banded_qp._data(problem, np.arange(problem.nr))
+    data = qp_rows.row_data(problem, np.arange(problem.nr))
     proposal = np.stack([optimum.active["jerk"].T])  # (1 family, Nr, n)
     free = np.flatnonzero(proposal[0, 0] == 0)
     arc = np.flatnonzero(proposal[0, 1] != 0)
     proposal[0, 0, free[len(free) // 2]] = 1  # a spurious limit: its multiplier has the wrong sign
     proposal[0, 1, arc[len(arc) // 2]] = 0  # a missing one: the plan breaks it
-    jerk, certified, solves = banded_qp._polish(data, proposal, np.ones(proposal.shape), 1e-9, 20)
+    jerk, certified, solves = polish(data, proposal, np.ones(proposal.shape), 1e-9, 20)
     assert solves >= 2
     np.testing.assert_array_equal(certified[0].T, optimum.active["jerk"])
     assert abs(cost_of(problem, jerk.T) - optimum.cost) <= 1e-12 * optimum.cost

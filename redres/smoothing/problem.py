@@ -17,6 +17,7 @@ recursions: ``0.2 + 2e16`` rounds to ``2e16``).
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import TypeVar
@@ -24,7 +25,7 @@ from typing import TypeVar
 import numpy as np
 
 from redres._typing import Matrix, Vector
-from redres.exceptions import ConfigError, NotWithinLimits
+from redres.exceptions import ConfigError, InputError, NotWithinLimits, RedresError
 
 HARD_TERMINAL_WEIGHT = 1e8
 """Terminal acceleration weights ``c_fa`` above this [cost]/[m/s^2]^2 mean ``a(n) = 0``
@@ -99,26 +100,57 @@ def _settings(value: object, kind: type[_Settings], name: str) -> _Settings:
     raise ConfigError(f"{name}: expected {kind.__name__}, a dict of its fields or None, got {type(value).__name__}")
 
 
+def _is_number(value: object) -> bool:
+    """A real number that is not a boolean."""
+    return isinstance(value, (numbers.Real, np.number)) and not isinstance(value, (bool, np.bool_))
+
+
+def _numbers(value: object, name: str, error: type[RedresError]) -> np.ndarray:
+    """``value`` as a float array, if it holds real numbers only (no strings, booleans, None).
+
+    Raises:
+        error: Naming ``name``, what was expected and what was found.
+    """
+    arr = np.asarray(value, dtype=object) if not isinstance(value, np.ndarray) else value
+    kinds = {type(v) for v in np.ravel(arr)} if arr.dtype == object else {arr.dtype.type}
+    bad = [k for k in kinds if issubclass(k, (bool, np.bool_)) or not issubclass(k, (numbers.Real, np.number))
+           or issubclass(k, (complex, np.complexfloating))]
+    if bad or arr.dtype.kind in "USV":
+        found = bad[0].__name__ if bad else arr.dtype.name
+        raise error(f"{name}: expected real numbers, found {found} ({_shown(value)})")
+    return np.asarray(arr, dtype=float)
+
+
+def _shown(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _per_actuator(value: object, nr: int, name: str, default: float) -> Vector:
-    """Broadcast a scalar or (Nr,) field to shape (Nr,) as floats (NaN kept for checks)."""
+    """Broadcast a scalar or (Nr,) field to shape (Nr,) as floats (NaN kept for checks).
+
+    Raises:
+        ConfigError: Not real numbers, or the wrong shape.
+    """
     if value is None:
         return np.full(nr, default)
-    arr = np.asarray(value, dtype=float)
+    arr = _numbers(value, name, ConfigError)
     if arr.ndim == 0:
         return np.full(nr, float(arr))
     if arr.shape != (nr,):
-        raise ValueError(f"{name}: expected a scalar or shape ({nr},), got shape {arr.shape}")
+        raise ConfigError(f"{name}: expected a number or one per actuator, shape ({nr},), got shape {arr.shape}")
     return arr.copy()
 
 
 def _check_weight(arr: Vector, name: str) -> None:
     if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise ConfigError(f"weight {name} must be finite and >= 0, got {arr.tolist()}")
+        raise ConfigError(f"weights.{name}: weight {name} must be finite and >= 0, got {arr.tolist()}")
 
 
 def _check_bound(arr: Vector, name: str) -> None:
-    if np.any(np.isnan(arr)) or np.any(arr < 0):
-        raise ConfigError(f"limit {name} must be >= 0 (inf for none), got {arr.tolist()}")
+    if np.any(np.isnan(arr)) or np.any(arr <= 0):
+        raise ConfigError(f"limits.{name}: limit {name} must be > 0 (inf or None for none; a limit 0 "
+                          f"would forbid all motion), got {arr.tolist()}")
 
 
 @dataclass(frozen=True)
@@ -200,22 +232,27 @@ class SmoothingProblem:
                 :data:`HARD_TERMINAL_WEIGHT`, a negative limit or lower > upper.
             NotWithinLimits: The reference starts outside the position limits.
         """
-        ref = np.asarray(reference, dtype=float)
+        ref = _numbers(reference, "reference", InputError)
         if ref.ndim == 1:
             ref = ref[:, None]
         if ref.ndim != 2 or ref.shape[0] < 2 or ref.shape[1] < 1:
-            raise ValueError(f"reference: expected shape (n+1, Nr) with n >= 1, Nr >= 1, "
-                             f"got {np.shape(reference)}")
+            raise InputError(f"reference: expected zeta_r of shape (n+1, Nr), at least 2 samples and 1 "
+                             f"actuator, got shape {np.shape(ref)}")
         if not np.all(np.isfinite(ref)):
-            raise ValueError("reference: contains non-finite values")
-        if not np.isfinite(dt) or dt <= 0:
-            raise ConfigError(f"dt must be a finite time step > 0 [s], got {dt}")
+            k, i = (int(v) for v in np.argwhere(~np.isfinite(ref))[0])
+            raise InputError(f"reference: expected finite values, found {ref[k, i]} at sample {k} "
+                             f"(t = {k * dt:g} s), actuator {i}" if _is_number(dt) else
+                             f"reference: expected finite values, found {ref[k, i]} at sample {k}, actuator {i}")
+        if not _is_number(dt) or not np.isfinite(dt) or dt <= 0:
+            raise ConfigError(f"dt: expected a finite time step > 0 [s], got {_shown(dt)}")
         nr = ref.shape[1]
         if names is None:
             names = tuple(f"actuator {i}" for i in range(nr))
-        names = tuple(str(s) for s in names)
+        if isinstance(names, str) or not all(isinstance(name, str) for name in names):
+            raise InputError(f"names: expected a list of {nr} strings, got {_shown(names)}")
+        names = tuple(names)
         if len(names) != nr:
-            raise ValueError(f"names: expected {nr} names, got {len(names)}")
+            raise InputError(f"names: expected {nr} names (one per actuator), got {len(names)}")
         w = _settings(weights, Weights, "weights")
         lim = _settings(limits, Limits, "limits")
         ws = {f: _per_actuator(getattr(w, f), nr, f"weights.{f}", 0.0)
@@ -234,12 +271,12 @@ class SmoothingProblem:
         if lim.position is None:
             lower, upper = np.full(nr, -np.inf), np.full(nr, np.inf)
         else:
-            if len(lim.position) != 2:
-                raise ValueError("limits.position: expected (lower, upper)")
+            if isinstance(lim.position, (str, bytes)) or np.ndim(lim.position) == 0 or len(lim.position) != 2:
+                raise ConfigError(f"limits.position: expected (lower, upper), got {_shown(lim.position)}")
             lower = _per_actuator(lim.position[0], nr, "limits.position lower", -np.inf)
             upper = _per_actuator(lim.position[1], nr, "limits.position upper", np.inf)
-            if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper):
-                raise ConfigError(f"limits.position: need lower <= upper, got "
+            if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower >= upper):
+                raise ConfigError(f"limits.position: need lower < upper, got "
                                   f"{lower.tolist()}, {upper.tolist()}")
         for i in range(nr):
             z0 = ref[0, i]
