@@ -1,18 +1,30 @@
-"""Benchmark of redres.smoothing: banded QP, DDP, proxsuite QP and crocoddyl's SolverBoxDDP.
+"""Benchmark of redres.smoothing: banded QP, DDP, proxsuite QP and crocoddyl's SolverBoxDDP;
+the bundled 3PRRR task at every dt and on long horizons; limits that barely let it move.
 
-Run: ``/work/venv/bin/python benchmarks/bench_smoothing.py``. Prints tables; no asserts
-(~1.5 min). The reference is paper-like (2 s, dt = 2 ms, Nr = 3, a fast transition per
-actuator plus a ripple), reproducible (no randomness), with the paper's weights and a jerk
-limit that puts ~11 % of the jerks on their bound. The optimum J* is the banded solver's
-(certified by its KKT check; the DDP rows agree with it to rounding).
+Run: ``python benchmarks/bench_smoothing.py [--part solvers|dt|plans|all]`` (default all,
+~5 min on the 2-core CI machine). Prints tables; no asserts.
+
+``solvers``: a paper-like reference (2 s, dt = 2 ms, Nr = 3, a fast transition per actuator
+plus a ripple), reproducible (no randomness), with the paper's weights and a jerk limit that
+puts ~11 % of the jerks on their bound. The optimum J* is the banded solver's (certified by
+its KKT check; the DDP rows agree with it to rounding).
+
+``dt``: the smoothing alone (``smooth``, default method) on the gradient projection's
+reference of the bundled 3PRRR task (its plan.toml: jerk 16 m/s^3, acceleration 0.8 m/s^2,
+velocity 0.2 m/s) at dt = 4, 2, 1, 0.5, 0.25 ms, then on that reference played back and
+forth to 2 s ... 60 s at dt = 2 ms; then the limits of the issue (jerk 1e-6 m/s^3).
+``plans``: the whole ``redres plan`` of the bundled task at each dt, by stage.
 """
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import numpy as np
 
+import redres
+from redres.exceptions import RedresError
 from redres.smoothing import Limits, SmoothingProblem, Weights, smooth, solve_ddp, solve_horizon_qp
 from redres.smoothing.banded_qp import solve_banded_qp
 
@@ -77,7 +89,8 @@ def on_bound(problem: SmoothingProblem, jerk: np.ndarray) -> float:
     return float(((jerk >= upper - 1e-9) | (jerk <= lower + 1e-9)).mean())
 
 
-def main() -> None:
+def solvers() -> None:
+    """The solver comparison and the horizon scaling of the paper-like reference."""
     n = 1000
     limits = Limits(jerk=JERK)
     problem = SmoothingProblem.build(paper_like(n), DT, Weights.paper(), limits)
@@ -134,10 +147,125 @@ def main() -> None:
     for n in (250, 1000, 4000, 16000):
         prob = SmoothingProblem.build(paper_like(n), DT, Weights.paper(), limits)
         repeat = 3 if n <= 1000 else 1
-        t, res = timed(lambda: smooth(prob.reference, DT, limits=limits), repeat=repeat)
-        t_b, b = timed(lambda: solve_banded_qp(prob), repeat=repeat)
+        t, res = timed(lambda prob=prob: smooth(prob.reference, DT, limits=limits), repeat=repeat)
+        t_b, b = timed(lambda prob=prob: solve_banded_qp(prob), repeat=repeat)
         print(f"{n:6d} {t:9.3f} {1e6 * t / n:12.1f} {t_b:11.3f} {b.iterations:8d} "
               f"{b.polish_solves:11d} {res.iterations:11d} {res.active_fraction:9.3f}")
+
+
+BUNDLED_DTS = (0.004, 0.002, 0.001, 0.0005, 0.00025)
+DURATIONS = (2.0, 4.0, 8.0, 15.0, 30.0, 60.0)
+
+
+def _bundled() -> tuple[redres.RobotModel, object, object]:
+    from redres.planning.pipeline import default_config
+
+    robot = redres.load("3prrr")
+    return robot, robot.description.default_task, default_config(robot)
+
+
+def _reference(robot: redres.RobotModel, task_path: object, config: object, dt: float) -> np.ndarray:
+    """zeta_r of the bundled task at dt (the gradient projection of ``redres plan``)."""
+    from redres.costs import build_cost
+    from redres.redundancy import gradient_projection
+    from redres.tasks import load_task
+
+    task = load_task(task_path, dt=dt)
+    cost = build_cost(robot, config.costs, config.cost_options)
+    return gradient_projection(robot, cost, task, tolerance=config.tolerance,
+                               accuracy=config.accuracy).zeta
+
+
+def _bundled_limits(robot: redres.RobotModel, config: object) -> Limits:
+    from redres.planning.pipeline import _limits
+
+    return _limits(robot, config)
+
+
+def _form(res) -> str:
+    """The method and, for the banded solve, its form and polish (from the fallback note)."""
+    if res.method != "banded":
+        return res.method
+    return "banded, unpolished" if "exact polish failed" in res.fallback else "banded"
+
+
+def _smoothing_row(label: str, zeta: np.ndarray, dt: float, limits: Limits, names: list[str]) -> None:
+    start = time.perf_counter()
+    res = smooth(zeta, dt, limits=limits, names=names)
+    elapsed = time.perf_counter() - start
+    problem = SmoothingProblem.build(zeta, dt, limits=limits, names=names)
+    banded = solve_banded_qp(problem)  # for its form and counts (the same solve smooth() ran)
+    n = zeta.shape[0] - 1
+    print(f"{label:>14s} {n:7d} {elapsed:9.3f} {1e6 * elapsed / n:10.1f} {_form(res):>18s} "
+          f"{banded.form:>10s} {banded.iterations:5d} {banded.polish_solves:5d} "
+          f"{res.active_fraction:8.3f}")
+
+
+def dt_sweep() -> None:
+    """The smoothing of the bundled task at each dt, on long horizons, and tiny limits."""
+    robot, task_path, config = _bundled()
+    limits = _bundled_limits(robot, config)
+    names = list(robot.redundant_names)
+    print("\nThe bundled 3PRRR task's smoothing (smooth(), default method; 'form': the banded "
+          "solve's interior point, 'IP': its iterations (condensed + full-state), 'KKT': exact "
+          "solves of the polish, 0 where the active limits are dependent and the full-state "
+          "interior point's plan is kept):")
+    header = (f"{'case':>14s} {'n':>7s} {'time [s]':>9s} {'per step':>10s} {'method':>18s} "
+              f"{'form':>10s} {'IP':>5s} {'KKT':>5s} {'on bound':>8s}")
+    print(header + "\n" + " " * 36 + "[us]")
+    references = {}
+    for dt in BUNDLED_DTS:
+        references[dt] = _reference(robot, task_path, config, dt)
+        _smoothing_row(f"dt {1e3 * dt:g} ms", references[dt], dt, limits, names)
+    base = references[0.002]
+    for duration in DURATIONS:
+        n = int(round(duration / 0.002))
+        swings = [base if k % 2 == 0 else base[::-1] for k in range(-(-n // (base.shape[0] - 1)))]
+        zeta = np.concatenate([swings[0]] + [s[1:] for s in swings[1:]])[:n + 1]
+        _smoothing_row(f"{duration:g} s", zeta, 0.002, limits, names)
+    print("\nLimits that barely let the carriages move (the issue's 15-minute case), dt = 2 ms:")
+    tiny = Limits(jerk=1e-6, acceleration=0.8, velocity=limits.velocity, position=limits.position)
+    _smoothing_row("jerk 1e-6", base, 0.002, tiny, names)
+    outside = Limits(jerk=16.0, acceleration=0.8, position=(base[0] + 0.01, base[0] + 0.1))
+    start = time.perf_counter()
+    try:
+        smooth(base, 0.002, limits=outside, names=names)
+        print("start outside the position limits: accepted (unexpected)")
+    except RedresError as error:
+        print(f"start outside the position limits: {type(error).__name__} after "
+              f"{time.perf_counter() - start:.3f} s: {error}")
+
+
+def plans() -> None:
+    """The whole plan of the bundled task at each dt, by stage (plan.meta['timing'])."""
+    from redres.tasks import load_task
+
+    robot, task_path, config = _bundled()
+    print("\nThe whole 'redres plan 3prrr' at each dt [s] (redres.plan; numba's first compile excluded):")
+    print(f"{'dt [ms]':>8s} {'n':>7s} {'gradient proj.':>15s} {'smoothing':>10s} {'inverse kin.':>13s} "
+          f"{'indicators':>11s} {'total':>8s} {'per step [us]':>14s} {'method':>10s}")
+    for dt in BUNDLED_DTS:
+        task = load_task(task_path, dt=dt)
+        start = time.perf_counter()
+        plan = redres.plan(robot, task, config)
+        total = time.perf_counter() - start
+        timing = plan.meta["timing"]
+        print(f"{1e3 * dt:8g} {task.stages:7d} {timing['gradient_projection']:15.3f} "
+              f"{timing['smoothing']:10.3f} {timing['inverse_kinematics']:13.3f} "
+              f"{timing['indicators']:11.3f} {total:8.3f} {1e6 * total / task.stages:14.1f} "
+              f"{plan.meta['smoothing']['method']:>10s}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--part", choices=("solvers", "dt", "plans", "all"), default="all")
+    part = parser.parse_args().part
+    if part in ("solvers", "all"):
+        solvers()
+    if part in ("dt", "all"):
+        dt_sweep()
+    if part in ("plans", "all"):
+        plans()
 
 
 if __name__ == "__main__":

@@ -127,3 +127,10 @@ class DriveFault(HardwareError):
 
 class ViewerError(RedresError):
     """The viewer could not start its meshcat server, or write its page."""
+
+
+class InputError(RedresError, ValueError):
+    """An argument of a library function is malformed: wrong type or shape, NaN or inf.
+
+    Also a :class:`ValueError`, which such arguments raised before.
+    """

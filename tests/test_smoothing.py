@@ -12,11 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from redres.exceptions import ConfigError, NotWithinLimits, QPSubproblemFailed
-from redres.smoothing import Limits, SmoothingProblem, Weights, smooth, solve_ddp, solve_horizon_qp
-from redres.smoothing import qp_rows
-from redres.smoothing.polish import polish
+from redres.smoothing import Limits, SmoothingProblem, Weights, qp_rows, smooth, solve_ddp, solve_horizon_qp
 from redres.smoothing.banded_qp import solve_banded_qp
 from redres.smoothing.box_qp import ProxsuiteBoxQP
+from redres.smoothing.polish import polish
 
 smooth_module = importlib.import_module("redres.smoothing.smooth")  # the package exports smooth()
 
@@ -165,7 +164,7 @@ def test_bad_shapes() -> None:
         smooth(np.zeros((1, 2)), DT)
     with pytest.raises(ValueError, match="reference"):
         smooth(np.zeros((3, 2, 2)), DT)
-    with pytest.raises(ValueError, match="jerk"):
+    with pytest.raises(ConfigError, match="limits.jerk"):
         smooth(reference(20), DT, limits=Limits(jerk=[1.0, 2.0, 3.0]))
     with pytest.raises(ValueError, match="names"):
         smooth(reference(20), DT, names=["only one"])
@@ -309,12 +308,6 @@ def test_smooth_methods_agree() -> None:
     assert abs(default.cost - banded.cost) <= 1e-12 * banded.cost
     assert abs(default.cost - qp.cost) <= 1e-9 * qp.cost
     assert default.active_fraction > 0.05
-
-
-def test_zero_width_limit_leaves_zero_jerk() -> None:
-    res = smooth(reference(80), DT, limits=Limits(jerk=30.0, velocity=[0.0, 0.29]))
-    assert res.method == "banded" and "velocity" in res.fallback
-    assert np.all(res.jerk[:, 0] == 0.0) and np.any(res.jerk[:, 1] != 0.0)
 
 
 def test_banded_failures_name_the_actuator_and_the_iteration() -> None:

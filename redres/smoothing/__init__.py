@@ -9,8 +9,7 @@ alone, or proxsuite's whole-horizon QP of :mod:`~redres.smoothing.horizon_qp`.
 from redres.smoothing.banded_qp import BandedQPSolution, solve_banded_qp
 from redres.smoothing.ddp import DDPSolution, solve_ddp
 from redres.smoothing.horizon_qp import HorizonQPSolution, solve_horizon_qp
-from redres.smoothing.problem import (HARD_TERMINAL_WEIGHT, Limits, SmoothingProblem, Trajectory,
-                                      Weights)
+from redres.smoothing.problem import HARD_TERMINAL_WEIGHT, Limits, SmoothingProblem, Trajectory, Weights
 from redres.smoothing.smooth import SmoothingResult, smooth
 
 __all__ = ["HARD_TERMINAL_WEIGHT", "BandedQPSolution", "DDPSolution", "HorizonQPSolution", "Limits",

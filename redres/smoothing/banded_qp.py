@@ -130,13 +130,9 @@ def _solve(problem: SmoothingProblem, tolerance: float, max_iterations: int, max
     jerk = np.zeros((n, nr))
     active = {f: np.zeros((n, nr), dtype=np.int8) for f in FAMILIES}
     data = row_data(problem, np.arange(nr), positions)
-    # Zero jerk is the only plan under a zero-width limit (it rests on it), and optimal for a
-    # reference at rest.
-    pinching = data.upper - data.lower <= 0
-    for j, f in enumerate(data.limited):
-        active[FAMILIES[f]][pinching[j].T] = 1
+    # Zero jerk is optimal for a reference at rest.
     at_rest = (data.weight * data.target ** 2).sum((0, 2)) + data.constant == 0.0
-    cols = np.flatnonzero(~(pinching.any((0, 2)) | at_rest))
+    cols = np.flatnonzero(~at_rest)
     if not cols.size:
         traj = problem.integrate(jerk)
         return BandedQPSolution(jerk, traj, problem.cost(traj), active, 0, 0)

@@ -153,22 +153,13 @@ def interior_point(data: RowData, newton: NewtonSystem, tolerance: float,
         if done.all():
             break
         weight = _factorise(newton, two_w, fam, mask, s, z, delta, names, it)
+        step = _Step(newton, fam, mask, grad, r_p, s, z, weight)
 
-        def direction(extra: Matrix | float) -> tuple[Matrix, Matrix, Matrix]:
-            """Newton step (dy, ds, dz) of the row values, slacks and multipliers towards the
-            complementarity ``s z = -extra``."""
-            shifted = r_p + s + extra / z
-            g = grad.copy()
-            g[fam] += (sign * weight * shifted).sum(0)
-            d_y = newton.direction(g)
-            d_z = -weight * (sign * d_y[fam] + shifted)
-            return d_y, -mask * (s + (extra + s * d_z) / z), d_z
-
-        _, ds, dz = direction(0.0)
+        _, ds, dz = step.direction(0.0)
         a = _longest(s, z, ds, dz)[:, None]
         gap_aff = (mask * (s + a * ds) * (z + a * dz)).sum((0, 1, 3))
         target_gap = np.minimum(gap_aff / np.maximum(gap, _TINY), 1.0) ** 3 * gap / sides.count
-        dy, ds, dz = direction(mask * (ds * dz - target_gap[:, None]))
+        dy, ds, dz = step.direction(mask * (ds * dz - target_gap[:, None]))
         a = np.where(done, 0.0, STEP_TO_BOUNDARY * _longest(s, z, ds, dz))[:, None]
         y += a * dy
         s += a * ds
@@ -183,17 +174,43 @@ def interior_point(data: RowData, newton: NewtonSystem, tolerance: float,
     return InteriorPointResult(active, (mask * z).sum(0), it, y[0])
 
 
+@dataclass(frozen=True)
+class _Step:
+    """The Newton equations of one iteration (the matrix factorised, the residuals)."""
+
+    newton: NewtonSystem
+    fam: np.ndarray
+    mask: Matrix
+    grad: Matrix
+    r_p: Matrix
+    s: Matrix
+    z: Matrix
+    weight: Matrix
+
+    def direction(self, extra: Matrix | float) -> tuple[Matrix, Matrix, Matrix]:
+        """Newton step (dy, ds, dz) of the row values, slacks and multipliers towards the
+        complementarity ``s z = -extra``."""
+        shifted = self.r_p + self.s + extra / self.z
+        g = self.grad.copy()
+        g[self.fam] += (_SIGN * self.weight * shifted).sum(0)
+        d_y = self.newton.direction(g)
+        d_z = -self.weight * (_SIGN * d_y[self.fam] + shifted)
+        return d_y, -self.mask * (self.s + (extra + self.s * d_z) / self.z), d_z
+
+
 def _factorise(newton: NewtonSystem, two_w: Matrix, fam: np.ndarray, mask: Matrix, s: Matrix,
                z: Matrix, delta: Matrix, names: list[str], it: int) -> Matrix:
     """Factorise the Newton matrix, raising an actuator's ``delta`` (in place) 100-fold where
     it fails, up to three tries; return the limit sides' weights in it."""
+    failed = 0
     for _ in range(3):
         weight = mask * z / (s + delta * z)
         d = two_w.copy()
         d[fam] += weight.sum(0)
-        failed = newton.factor(d)
-        if failed is None:
+        found = newton.factor(d)
+        if found is None:
             return weight
+        failed = found
         delta[:, failed] *= 100.0
     raise QPSubproblemFailed(f"{names[failed]}: banded QP Newton matrix ({newton.name} form) "
                              f"singular at interior-point iteration {it}")

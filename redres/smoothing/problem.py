@@ -65,10 +65,10 @@ class Limits:
     """Limits of the redundant actuators; ``None`` means unlimited.
 
     Attributes:
-        jerk: Symmetric jerk bound [m/s^3], scalar or shape (Nr,), >= 0.
-        acceleration: Symmetric acceleration bound [m/s^2], scalar or (Nr,), >= 0.
-        velocity: Symmetric velocity bound [m/s], scalar or (Nr,), >= 0.
-        position: ``(lower, upper)`` [m], each scalar or (Nr,).
+        jerk: Symmetric jerk bound [m/s^3], scalar or shape (Nr,), > 0 (inf: none).
+        acceleration: Symmetric acceleration bound [m/s^2], scalar or (Nr,), > 0.
+        velocity: Symmetric velocity bound [m/s], scalar or (Nr,), > 0.
+        position: ``(lower, upper)`` [m], each scalar or (Nr,), lower < upper.
     """
 
     jerk: float | Vector | None = None
@@ -226,10 +226,13 @@ class SmoothingProblem:
             The problem.
 
         Raises:
-            ValueError: Wrong shapes or a non-finite reference.
-            ConfigError: dt <= 0, an unknown weight or limit field, a negative or non-finite
-                weight, c_r not > 0, c_fv above
-                :data:`HARD_TERMINAL_WEIGHT`, a negative limit or lower > upper.
+            InputError: The reference is not real numbers of that shape, or not finite; bad
+                names.
+            ConfigError: dt not a finite number > 0; an unknown weight or limit field; a
+                weight or limit that is not real numbers (strings, booleans) or of the wrong
+                shape; a negative or non-finite weight, c_r not > 0, c_fv above
+                :data:`HARD_TERMINAL_WEIGHT`; a jerk, acceleration or velocity limit not > 0,
+                position limits with lower >= upper.
             NotWithinLimits: The reference starts outside the position limits.
         """
         ref = _numbers(reference, "reference", InputError)
@@ -271,7 +274,7 @@ class SmoothingProblem:
         if lim.position is None:
             lower, upper = np.full(nr, -np.inf), np.full(nr, np.inf)
         else:
-            if isinstance(lim.position, (str, bytes)) or np.ndim(lim.position) == 0 or len(lim.position) != 2:
+            if not isinstance(lim.position, (tuple, list, np.ndarray)) or len(lim.position) != 2:
                 raise ConfigError(f"limits.position: expected (lower, upper), got {_shown(lim.position)}")
             lower = _per_actuator(lim.position[0], nr, "limits.position lower", -np.inf)
             upper = _per_actuator(lim.position[1], nr, "limits.position upper", np.inf)

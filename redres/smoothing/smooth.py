@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from redres._typing import Matrix
-from redres.exceptions import NotWithinLimits, QPSubproblemFailed
+from redres.exceptions import InputError, NotWithinLimits, QPSubproblemFailed
 from redres.smoothing.banded_qp import solve_banded_qp
 from redres.smoothing.ddp import solve_ddp
 from redres.smoothing.horizon_qp import solve_horizon_qp
@@ -80,14 +80,18 @@ def smooth(reference: object, dt: float, weights: Weights | Mapping[str, object]
         The smoothed motion.
 
     Raises:
-        ValueError: Wrong shapes or an unknown method.
-        ConfigError: Invalid dt, weights or limits (the message names the field).
+        InputError: A reference that is not real numbers of shape (n+1, Nr) with n >= 1, or
+            holds NaN or inf (named by sample, time and actuator); bad names; an unknown method.
+        ConfigError: Invalid dt, weights or limits: not real numbers (strings and booleans
+            are refused), the wrong shape, out of range (weights >= 0 and c_r > 0; jerk,
+            acceleration and velocity limits > 0, inf or None for none; position lower <
+            upper); the message names the field.
         NotWithinLimits: A limit cannot hold (the message names the actuator and the time).
         QPSubproblemFailed: The banded solve ("banded") or the proxsuite QP failed (the
             message names the actuator and the iteration or stage).
     """
     if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        raise InputError(f"method must be one of {METHODS}, got {method!r}")
     problem = SmoothingProblem.build(reference, dt, weights, limits, names)
     jerk, iterations, method, converged, fallback = _plan(problem, method)
     jerk = np.clip(jerk, -problem.jerk, problem.jerk)

@@ -65,10 +65,10 @@ class StateKKT:
         fixed[p.hard_terminal[cols], n, 2] = True  # a(n) = 0
         self.hard = p.hard_terminal[cols]
         self.always = np.flatnonzero(fixed)
-        f = np.arange(4)[:, None, None]
-        stage = np.arange(n) + f
+        family = np.arange(4)[:, None, None]
+        stage = np.arange(n) + family
         self.valid = np.broadcast_to(stage <= n, (4, nr, n))
-        rows = (np.arange(nr)[:, None] * (n + 1) + np.minimum(stage, n)) * _BLOCK + 3 - f
+        rows = (np.arange(nr)[:, None] * (n + 1) + np.minimum(stage, n)) * _BLOCK + 3 - family
         self.rows = rows  # (4, Nr, n): every family
         self.index = rows[data.limited]
 
@@ -198,6 +198,7 @@ class StateNewton:
         """Row values dy (4, Nr, n) of the step minimising ``1/2 dy^T D dy + g^T dy`` under
         the dynamics (0 on the rows past the horizon)."""
         kkt = self.kkt
+        assert self._lu is not None, "factor() first"
         lu, piv, row_scale = self._lu
         rhs = np.zeros(kkt.coef.shape[1])
         rhs[kkt.rows[kkt.valid]] = -g[kkt.valid]
