@@ -297,7 +297,8 @@ def test_plan_runs_on_six_simulated_epos2_drives(tmp_path, robot, plan):
     hardware = load_hardware(path, robot)
     trajectory = trajectory_from_plan(plan, hardware.record_period_ms / 1e3)
     # the motors start 20 mrad / 2 mm from the first point: the move there runs in Profile Position Mode
-    drives = SimulatedDrives(hardware, channel, start=trajectory.position[0] - np.r_[0.02, 0.02, 0.02, 2e-3, 2e-3, 2e-3])
+    away = np.r_[0.02, 0.02, 0.02, 2e-3, 2e-3, 2e-3]
+    drives = SimulatedDrives(hardware, channel, start=trajectory.position[0] - away)
     report = run_plan(plan, robot, "epos2", hardware=path, simulated_drives=drives, log=tmp_path / "run.npz")
     times_ms = np.rint(trajectory.t * 1e3).astype(int)
     for j, axis in enumerate(hardware.axes):
@@ -306,7 +307,8 @@ def test_plan_runs_on_six_simulated_epos2_drives(tmp_path, robot, plan):
         rpm = np.rint(axis.units.rpm(trajectory.velocity[:, j])).astype(int)
         spans = np.r_[np.diff(times_ms), 0]
         assert drive.records == list(zip(counts.tolist(), rpm.tolist(), spans.tolist())), axis.actuator  # all, in order
-        assert drive.underflows == 0 and drive.fill_range[0] >= 2 and drive.fill_range[1] <= 64
+        # no underflow; the feeder kept the FIFO between the drive's warning levels (4 and 60 records)
+        assert drive.underflows == 0 and drive.fill_range[0] >= 4 and drive.fill_range[1] <= 60
         assert abs(drive.actual - axis.units.counts(plan.actuated[-1, j])) <= 1  # within one quadcount
     assert np.all(np.abs(report.final - plan.actuated[-1]) * [a.units.counts_per_unit for a in hardware.axes] <= 1.0)
     arrays, names, meta = load_log(tmp_path / "run.npz")

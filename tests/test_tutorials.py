@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 TUTORIALS = Path(__file__).resolve().parents[1] / "tutorials"
 
 
@@ -21,3 +23,15 @@ def test_plan_tutorial_on_the_three_rrr():
     result = subprocess.run([sys.executable, str(TUTORIALS / "02_plan_pick_and_place.py"), "--variant", "3RRR"],
                             capture_output=True, text=True, check=True)
     assert "det A changes sign 2 times" in result.stdout
+
+
+@pytest.mark.slow
+def test_run_on_drives_tutorial():
+    result = subprocess.run([sys.executable, str(TUTORIALS / "03_run_on_drives.py")],
+                            capture_output=True, text=True, check=True)
+    assert "zeta_1: 1433.6 qc/mm, 0.1 m/s = 2100 rpm" in result.stdout  # 4 * 1024 * 3.5 / 10 mm; 3.5 * 60 / 10 mm
+    for backend in ("sim", "epos2"):
+        line = next(row for row in result.stdout.splitlines() if row.startswith(f"{backend}: "))
+        assert "completed" in line and float(line.split("final error ")[1].split()[0]) <= 1.0
+    assert "stopped: zeta_2 (node 5)" in result.stdout and "every axis halted" in result.stdout
+    assert "fault log: fault" in result.stdout

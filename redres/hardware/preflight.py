@@ -95,7 +95,8 @@ def check_trajectory(trajectory, limits: AxisLimits, hardware: HardwareConfig | 
                                   time=float(times[k]))
         speed = np.abs(velocity[:, j])
         _check_magnitude(name, "velocity", f"{unit}/s", np.abs(trajectory.velocity[:, j]), t, limits.velocity[j])
-        _check_magnitude(name, "velocity", f"{unit}/s", speed, times, limits.velocity[j] * (1 + INTERPOLATION_ALLOWANCE))
+        _check_magnitude(name, "velocity", f"{unit}/s", speed, times,
+                         limits.velocity[j] * (1 + INTERPOLATION_ALLOWANCE))
         _check_magnitude(name, "drive velocity", f"{unit}/s", speed, times, limits.drive_velocity[j])
         worst = np.maximum(np.abs(ends[0][:, j]), np.abs(ends[1][:, j]))
         _check_magnitude(name, "acceleration", f"{unit}/s^2", worst, t[:-1], limits.acceleration[j])

@@ -93,8 +93,9 @@ def run_plan(plan, robot, backend: str = "sim", hardware: str | os.PathLike | No
             if simulated_drives is not False:
                 simulation = simulated_drives
                 if simulation is True:
-                    simulation = import_epos2_module("simulated_drive").SimulatedDrives(config, f"redres-{os.getpid()}-{next(_CHANNELS)}",
-                                                 start=trajectory.position[0])
+                    channel = f"redres-{os.getpid()}-{next(_CHANNELS)}"
+                    simulation = import_epos2_module("simulated_drive").SimulatedDrives(
+                        config, channel, start=trajectory.position[0])
                 config = dataclasses.replace(config, interface="virtual", channel=simulation.channel)
                 for fault, seconds, actuator in faults:
                     simulation.inject(fault, seconds, actuator)

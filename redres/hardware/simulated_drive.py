@@ -56,7 +56,8 @@ class SimulatedDrive:
         moved: Every frame that could set a motor moving (enable operation, a start,
             a target, a record), as (what, value).
         commands: Every controlword it received.
-        fill_range: The fewest and most records its FIFO held while interpolating.
+        fill_range: The fewest and most records its FIFO held while interpolating, until
+            the closing record (time 0) arrived.
         underflows: Times its FIFO ran dry while interpolating.
     """
 
@@ -87,6 +88,7 @@ class SimulatedDrive:
     injections: list = field(default_factory=list)
     commands: list = field(default_factory=list)
     settings: dict = field(default_factory=dict)
+    closing_queued: bool = False
 
     @property
     def statusword(self) -> int:
@@ -318,7 +320,8 @@ class SimulatedDrives:
         """A setting's value: as last written, else the EDS default (kept per drive)."""
         key = (index, subindex)
         if key not in drive.settings:
-            drive.settings[key] = self._variable(drive, index, subindex).decode_raw(drive.node.get_data(index, subindex))
+            raw = drive.node.get_data(index, subindex)
+            drive.settings[key] = self._variable(drive, index, subindex).decode_raw(raw)
         return drive.settings[key]
 
     @staticmethod
@@ -337,6 +340,7 @@ class SimulatedDrives:
             self._fault(drive, 0xFF0C)
             return
         drive.fifo.append(record)
+        drive.closing_queued = record[2] == 0
 
     def _buffer_status(self, drive: SimulatedDrive) -> int:
         fill = len(drive.fifo)
@@ -407,8 +411,9 @@ class SimulatedDrives:
         if len(fifo) < 2:
             self._fault(drive, 0xFF0C, underflow=True)
             return
-        drive.fill_range[0] = min(drive.fill_range[0], len(fifo))
-        drive.fill_range[1] = max(drive.fill_range[1], len(fifo))
+        if not drive.closing_queued:  # the stream goes on: how full the feeder keeps the FIFO
+            drive.fill_range[0] = min(drive.fill_range[0], len(fifo))
+            drive.fill_range[1] = max(drive.fill_range[1], len(fifo))
         (p0, v0, t0), (p1, v1, _) = fifo[0], fifo[1]
         s = min(now - drive.segment_start, t0 / 1000.0)
         speed = drive.rpm_to_counts
