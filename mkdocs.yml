@@ -12,6 +12,7 @@ nav:
       - Tasks and configs: guide/tasks-and-configs.md
       - Plans: guide/plans.md
       - Command line: guide/cli.md
+      - Running on drives: hardware.md
   - File formats: formats.md
   - Methods and units: methods.md
   - Benchmarks: benchmarks.md
