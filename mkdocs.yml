@@ -15,6 +15,7 @@ nav:
       - Running on drives: hardware.md
   - File formats: formats.md
   - Methods and units: methods.md
+  - Spatial robots and task coordinates: spatial.md
   - Benchmarks: benchmarks.md
   - Adding a robot: adding-a-robot.md
   - Dependencies: dependencies.md

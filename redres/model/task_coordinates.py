@@ -29,6 +29,7 @@ of SO(3)'s right Jacobian (Pinocchio's ``Jlog3``):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -153,7 +154,7 @@ class TaskCoordinates:
 
     def turns_about_z_only(self, rotations: np.ndarray) -> bool:
         """Whether task frames at ``rotations`` (N, 3, 3) have F's z axis as their own (to 1e-12)."""
-        relative = np.einsum("ji,njk->nik", self.axes, rotations)
+        relative = self._in_reference(rotations)
         return bool(np.abs(relative[:, 2, :2]).max(initial=0.0) < 1e-12)
 
     def check_poses(self, poses: np.ndarray) -> None:
@@ -173,6 +174,15 @@ class TaskCoordinates:
         """Per coordinate: 1 for lengths, the characteristic length [m] for angles, shape (m,)."""
         return np.where(self.angular, self.characteristic_length, 1.0)
 
+    @cached_property
+    def _aligned(self) -> bool:
+        """Whether F has the world's axes (then nothing needs turning into F's axes)."""
+        return bool(np.array_equal(self.axes, np.eye(3)))
+
+    def _in_reference(self, world: np.ndarray) -> np.ndarray:
+        """World-axes vectors or matrices (..., 3, k) in F's axes: R_F^T world."""
+        return world if self._aligned else np.matmul(self.axes.T, world)
+
     def _rows(self, kinds: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
         """(task indices, component indices 0-2) of the coordinates among ``kinds``."""
         pairs = [(i, kinds.index(n)) for i, n in enumerate(self.names) if n in kinds]
@@ -186,12 +196,12 @@ class TaskCoordinates:
         values, matrix = np.empty((count, len(self.names))), np.empty((count, len(self.names), nv))
         index, component = self._rows(POSITION_COORDINATES)
         values[:, index] = ((positions - self.origin) @ self.axes)[:, component]
-        matrix[:, index] = np.einsum("ji,njv->niv", self.axes, jacobians[:, :3])[:, component]
+        matrix[:, index] = self._in_reference(jacobians[:, :3])[:, component]
         index, component = self._rows(ANGULAR_COORDINATES)
         if not len(index):
             return values, matrix
-        relative = np.einsum("ji,njk->nik", self.axes, rotations)  # R_F^T R
-        angular = np.einsum("ji,njv->niv", self.axes, jacobians[:, 3:])  # R_F^T J_w
+        relative = self._in_reference(rotations)  # R_F^T R
+        angular = self._in_reference(jacobians[:, 3:])  # R_F^T J_w
         if self.planar:
             b, a, c2 = relative[:, 0, 0], relative[:, 1, 0], relative[:, 2, 0]
             values[:, index] = np.arctan2(a, b)[:, None]
@@ -200,7 +210,7 @@ class TaskCoordinates:
                                                                   + a[:, None] * angular[:, 1]))[:, None]
             return values, matrix
         theta = log3(relative)
-        local = np.einsum("nji,njv->niv", relative, angular)  # R^T J_w = R_rel^T R_F^T J_w
+        local = np.swapaxes(relative, 1, 2) @ angular  # R^T J_w = R_rel^T R_F^T J_w
         values[:, index] = theta[:, component]
         matrix[:, index] = (jlog3(theta) @ local)[:, component]
         return values, matrix
@@ -223,14 +233,14 @@ class TaskCoordinates:
         count, directions, nv = velocity.shape
         result = np.empty((count, directions, len(self.names), nv))
         index, component = self._rows(POSITION_COORDINATES)
-        result[:, :, index] = np.einsum("ji,ndjv->ndiv", self.axes, variations[:, :, :3])[:, :, component]
+        result[:, :, index] = self._in_reference(variations[:, :, :3])[:, :, component]
         index, component = self._rows(ANGULAR_COORDINATES)
         if not len(index):
             return result
-        relative = np.einsum("ji,njk->nik", self.axes, rotations)
-        angular = np.einsum("ji,njv->niv", self.axes, jacobians[:, 3:])  # R_F^T J_w
-        d_angular = np.einsum("ji,ndjv->ndiv", self.axes, variations[:, :, 3:])
-        omega = np.einsum("niv,ndv->ndi", angular, velocity)  # omega_F along each velocity
+        relative = self._in_reference(rotations)
+        angular = self._in_reference(jacobians[:, 3:])  # R_F^T J_w
+        d_angular = self._in_reference(variations[:, :, 3:])
+        omega = (angular[:, None] @ velocity[..., None])[..., 0]  # omega_F along each velocity, (N, D, 3)
         if self.planar:
             column = relative[:, :, 0]  # c = (b, a, c2)
             b, a, c2 = column[:, 0, None], column[:, 1, None], column[:, 2, None]
@@ -245,13 +255,13 @@ class TaskCoordinates:
             result[:, :, index] = row[:, :, None]
             return result
         theta = log3(relative)
-        local = np.einsum("nji,njv->niv", relative, angular)  # R^T J_w
-        omega_local = np.einsum("niv,ndv->ndi", local, velocity)
+        turned = np.swapaxes(relative, 1, 2)[:, None]  # R_rel^T
+        local = turned[:, 0] @ angular  # R^T J_w
+        omega_local = (local[:, None] @ velocity[..., None])[..., 0]
         # d(R^T J_w) = -[omega_local]x R^T J_w + R^T dJ_w (world-axes variations rotated in)
-        d_local = (-skew(omega_local) @ local[:, None]
-                   + np.einsum("nji,ndjv->ndiv", relative, d_angular))
+        d_local = -skew(omega_local) @ local[:, None] + turned @ d_angular
         j_log = jlog3(theta)
-        d_theta = np.einsum("nij,ndj->ndi", j_log, omega_local)
+        d_theta = (j_log[:, None] @ omega_local[..., None])[..., 0]
         full = jlog3_variation(theta, d_theta) @ local[:, None] + j_log[:, None] @ d_local
         result[:, :, index] = full[:, :, component]
         return result
