@@ -126,6 +126,7 @@ def _inspect_data(robot) -> dict:
                  "characteristic_length": robot.equations.task.characteristic_length,
                  "joints": robot.task_joint_names},
         "working_mode": {"blocks": [list(b.joints) for b in robot.mode_blocks], "home": list(robot.home_mode)},
+        "idle_freedoms": [{"held": f.held, "joints": list(f.joints)} for f in robot.idle_freedoms],
     }
 
 
@@ -134,7 +135,10 @@ def _print_inspect(data: dict) -> None:
     print(f"robot {data['robot']}{variant}  from {data['source']}")
     mobility = data["mobility"]
     print(f"  mobility: mechanism {mobility['mechanism']} DOF, end-effector {mobility['end_effector']} DOF, "
-          f"{mobility['actuators']} actuators, redundancy {mobility['redundancy']}")
+          f"{mobility['actuators']} actuators, redundancy {mobility['redundancy']}, "
+          f"{mobility['idle']} idle freedoms")
+    for freedom in data["idle_freedoms"]:
+        print(f"    idle: moves {', '.join(freedom['joints'])}; resolved by holding {freedom['held']}")
     task = data["task"]
     print(f"  task: frame {task['frame']!r}, coordinates {' '.join(task['coordinates'])} in frame "
           f"{task['reference'] or 'world'}, characteristic length {task['characteristic_length']:g} m"

@@ -34,7 +34,7 @@ def _u(angle):
 
 
 def test_loads_with_the_mobility_of_a_five_bar(robot):
-    assert robot.mobility.__dict__ == {"mechanism": 2, "end_effector": 2, "actuators": 2, "redundancy": 0}
+    assert robot.mobility.__dict__ == {"mechanism": 2, "end_effector": 2, "actuators": 2, "redundancy": 0, "idle": 0}
     assert robot.actuated_names == ["mot1", "mot2"]
     assert robot.structural_rank == 2  # a 3d cut in the plane: the z row vanishes
     assert len(robot.mode_blocks) == 2  # one per leg (the task pins leg 1, the loop leg 2)

@@ -119,7 +119,8 @@ def test_command_line_inspect_reports_mobility():
     import json
 
     data = json.loads(result.stdout)
-    assert data["mobility"] == {"mechanism": 5, "end_effector": 3, "actuators": 5, "redundancy": 2}
+    assert data["mobility"] == {"mechanism": 5, "end_effector": 3, "actuators": 5, "redundancy": 2, "idle": 0}
+    assert data["idle_freedoms"] == []
     assert data["actuated"] == ["theta_1", "theta_2", "theta_3", "zeta_1", "zeta_2"]
     assert data["redundant"] == ["zeta_1", "zeta_2"]
     assert {j["name"] for j in data["joints"] if j["role"] == "locked"} == {"zeta_3"}

@@ -3,10 +3,12 @@
 From a :class:`~redres.model.description.RobotDescription`: the tree and its cuts, the actuated,
 redundant and passive joints, the task frame and coordinates, the assembled home configuration;
 then, at a few random assembled configurations, the structural rank of the loop constraints
-(planar robots have rows that vanish identically) with an independent row set, the mobility
-checked against the actuators and the task, and the diagonal blocks of the inverse-kinematics
-Jacobian's block-triangular form whose determinants' signs are the working mode. Each step is a
-function; :class:`~redres.model.robot_model.RobotModel` runs them once.
+(planar robots have rows that vanish identically) with an independent row set, the idle
+freedoms (motions left free with the actuators locked and the task coordinates held, such as
+the spin of a rod between two spherical joints: :func:`find_idle_freedoms`), the mobility
+checked against the actuators, the idle freedoms and the task, and the diagonal blocks of the
+inverse-kinematics Jacobian's block-triangular form whose determinants' signs are the working
+mode. Each step is a function; :class:`~redres.model.robot_model.RobotModel` runs them once.
 """
 
 from __future__ import annotations
@@ -34,16 +36,44 @@ class Mobility:
     """Degrees of freedom of a closed-chain mechanism.
 
     Attributes:
-        mechanism: DOF of the closed chain (nv minus the structural rank of the loops).
+        mechanism: DOF of the closed chain (nv minus the structural rank of the loops): the
+            actuators plus the idle freedoms.
         end_effector: DOF of the task frame on the closed chain.
         actuators: Number of actuated joints.
         redundancy: Degree of kinematic redundancy (actuators - end_effector).
+        idle: Number of idle freedoms (see :class:`IdleFreedom`).
     """
 
     mechanism: int
     end_effector: int
     actuators: int
     redundancy: int
+    idle: int = 0
+
+
+@dataclass(frozen=True)
+class IdleFreedom:
+    """A motion left free with every actuator locked and the task coordinates held.
+
+    The spin of a rod between two spherical joints about its axis, or the gauge freedom of a 6D
+    loop cut between two revolute joints on one axis: it moves no actuator and no task
+    coordinate. The kinematics resolves it by holding one velocity coordinate per idle freedom,
+    ``held``: Newton's steps never move it, so a 1-DOF held joint keeps the value of the
+    configuration Newton starts from (the home configuration by default, the previous
+    configuration along a path) and the other joints, the actuated ones and the task frame are
+    those of the same mechanism written without the idle freedom.
+
+    Attributes:
+        held: The joint whose velocity coordinate is held; ``held_v``: that coordinate.
+        joints: The joints that move along this freedom (the held one among them).
+        motion: The joint velocities of the freedom at the home configuration with the held
+            coordinate at unit rate and the other idle freedoms' held coordinates at rest (nv,).
+    """
+
+    held: str
+    held_v: int
+    joints: tuple[str, ...]
+    motion: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -107,8 +137,9 @@ class VelocityLayout:
     """Index sets of the velocity columns that the kinematics solves for or eliminates.
 
     Attributes:
-        unknown_v: The inverse kinematics' unknowns (all but the redundant joints).
-        passive_v: The forward kinematics' unknowns (the passive joints).
+        unknown_v: The inverse kinematics' unknowns (all but the redundant and the held ones).
+        passive_v: The forward kinematics' unknowns (the passive joints but the held ones).
+        held_v: The coordinates held to resolve the idle freedoms (see :class:`IdleFreedom`).
         task_columns, task_signs: Where the task coordinates are tree joints (a planar platform on
             x, y, alpha joints), their columns and signs; else None.
         task_joint_names: Those joints' names (empty if none).
@@ -120,6 +151,7 @@ class VelocityLayout:
 
     unknown_v: np.ndarray
     passive_v: np.ndarray
+    held_v: np.ndarray
     task_columns: np.ndarray | None
     task_signs: np.ndarray | None
     task_joint_names: list[str]
@@ -308,9 +340,51 @@ def select_rows(data: KinematicsData, samples: list[np.ndarray], source: str) ->
     return rows
 
 
+def _velocity_joints(model: pin.Model) -> list[str]:
+    """The name of the joint of each velocity coordinate (nv,)."""
+    names = [""] * model.nv
+    for index in range(1, model.njoints):
+        joint = model.joints[index]
+        names[joint.idx_v: joint.idx_v + joint.nv] = [model.names[index]] * joint.nv
+    return names
+
+
+def find_idle_freedoms(data: KinematicsData, joints: JointSets, q: np.ndarray, source: str) -> list[IdleFreedom]:
+    """The idle freedoms at configuration ``q``: a basis of the motions that keep the loops closed with
+    the actuators locked, each with the coordinate it holds.
+
+    The held coordinates are those of the basis's best-conditioned square block (pivoted QR); the
+    motions are the basis with that block made the identity.
+
+    Raises:
+        MobilityMismatch: A motion with the actuators locked moves the task coordinates (the
+            actuators do not determine the task).
+    """
+    equations = data.equations
+    states = data.states(q[None])
+    locked = np.vstack([equations.loop_terms(states)[1][0], np.eye(equations.nv)[joints.actuated_v]])
+    free = scipy.linalg.null_space(locked, rcond=1e-9)
+    if free.shape[1] and rank(equations.task_terms(states)[1][0] @ free):
+        raise MobilityMismatch(
+            f"the actuators {', '.join(joints.actuated_names)} do not determine the task: with them locked, "
+            "the closed chain still moves the task frame", file=source)
+    if not free.shape[1]:
+        return []
+    held = np.sort(scipy.linalg.qr(free.T, pivoting=True, mode="r")[1][:free.shape[1]])
+    motions = free @ np.linalg.inv(free[held])
+    names = _velocity_joints(data.model)
+    freedoms = []
+    for k, column in enumerate(held):
+        moving = np.abs(motions[:, k]) > 1e-9 * np.abs(motions[:, k]).max()
+        freedoms.append(IdleFreedom(held=names[column], held_v=int(column),
+                                    joints=tuple(dict.fromkeys(n for n, m in zip(names, moving) if m)),
+                                    motion=motions[:, k]))
+    return freedoms
+
+
 def check_mobility(data: KinematicsData, joints: JointSets, task: TaskSpec, samples: list[np.ndarray],
-                   source: str) -> Mobility:
-    """The mobility, checked against the actuators, the task and the redundant joints.
+                   idle: list[IdleFreedom], source: str) -> Mobility:
+    """The mobility, checked against the actuators, the idle freedoms, the task and the redundant joints.
 
     Raises:
         MobilityMismatch: The actuators or the task do not match the closed chain's freedoms.
@@ -319,16 +393,13 @@ def check_mobility(data: KinematicsData, joints: JointSets, task: TaskSpec, samp
     nv, na, m = equations.nv, len(joints.actuated_names), len(task.coordinates)
     structural_rank = equations.loop_count
     dof = nv - structural_rank
-    if dof != na:
+    if dof != na + len(idle):
         raise MobilityMismatch(
             f"the closed chain has {dof} DOF (nv={nv}, loop rank={structural_rank}) but {na} "
-            f"actuators ({', '.join(joints.actuated_names)}): actuate exactly {dof} joints", file=source)
+            f"actuators ({', '.join(joints.actuated_names)}) and {len(idle)} idle freedoms: actuate exactly "
+            f"{dof - len(idle)} joints", file=source)
     states = data.states(samples[0][None])
     loops = equations.loop_terms(states)[1][0]
-    if rank(np.vstack([loops, np.eye(nv)[joints.actuated_v]])) < nv:
-        raise MobilityMismatch(
-            f"the actuators {', '.join(joints.actuated_names)} do not determine the configuration "
-            "(some passive motion is free when they are locked)", file=source)
     end_effector = rank(equations.task_terms(states)[1][0] @ scipy.linalg.null_space(loops))
     if end_effector != m:
         raise MobilityMismatch(
@@ -341,21 +412,23 @@ def check_mobility(data: KinematicsData, joints: JointSets, task: TaskSpec, samp
             f"the degree of redundancy is {redundancy} ({na} actuators, {m} task coordinates) but "
             f"{len(joints.redundant_names)} redundant joints are declared: list {redundancy} actuated "
             "joints in <redres><redundant joints=...>", file=source)
-    unknown_v = np.setdiff1d(np.arange(nv), joints.redundant_v)
+    unknown_v = np.setdiff1d(np.arange(nv), np.concatenate([joints.redundant_v, [f.held_v for f in idle]]))
     for q in samples:
         if rank(equations.system(data.states(q[None]))[1][0][:, unknown_v]) < len(unknown_v):
             raise MobilityMismatch(
                 f"the redundant joints {', '.join(joints.redundant_names)} with the task do not determine "
                 "the configuration: choose other redundant joints", file=source)
-    return Mobility(mechanism=dof, end_effector=end_effector, actuators=na, redundancy=redundancy)
+    return Mobility(mechanism=dof, end_effector=end_effector, actuators=na, redundancy=redundancy, idle=len(idle))
 
 
-def velocity_layout(data: KinematicsData, joints: JointSets, samples: list[np.ndarray]) -> VelocityLayout:
+def velocity_layout(data: KinematicsData, joints: JointSets, idle: list[IdleFreedom],
+                    samples: list[np.ndarray]) -> VelocityLayout:
     """The index sets of the kinematics; detects task coordinates that are tree joints (the task
     Jacobian one signed selector at every sample configuration, home first)."""
     nv = data.equations.nv
-    unknown_v = np.setdiff1d(np.arange(nv), joints.redundant_v)
-    passive_v = np.setdiff1d(np.arange(nv), joints.actuated_v)
+    held_v = np.array([f.held_v for f in idle], dtype=int)
+    unknown_v = np.setdiff1d(np.arange(nv), np.concatenate([joints.redundant_v, held_v]))
+    passive_v = np.setdiff1d(np.arange(nv), np.concatenate([joints.actuated_v, held_v]))
     tasks = data.equations.task_terms(data.states(np.array(samples)))[1]
     task = tasks[0]
     columns = np.abs(task).argmax(axis=1)
@@ -366,7 +439,7 @@ def velocity_layout(data: KinematicsData, joints: JointSets, samples: list[np.nd
     redundant = np.array([joints.actuated_names.index(n) for n in joints.redundant_names], dtype=int)
     others = np.setdiff1d(np.arange(len(joints.actuated_names)), redundant)
     return VelocityLayout(
-        unknown_v=unknown_v, passive_v=passive_v, task_columns=columns if direct else None,
+        unknown_v=unknown_v, passive_v=passive_v, held_v=held_v, task_columns=columns if direct else None,
         task_signs=selector[np.arange(len(columns)), columns] if direct else None,
         task_joint_names=[joints.names[c] for c in columns] if direct else [],
         elimination_v=np.setdiff1d(passive_v, columns) if direct else passive_v,

@@ -28,14 +28,14 @@ import numpy as np
 
 from ..exceptions import ConfigError
 from . import analysis, differential, inverse_kinematics
-from .analysis import Mobility, ModeBlock
+from .analysis import IdleFreedom, Mobility, ModeBlock
 from .description import RobotDescription
 from .differential import RedundancyDerivatives, batch
 from .equations import ClosureEquations
 from .inverse_kinematics import ModeSigns
 from .kinematics_data import KinematicsData
 
-__all__ = ["Mobility", "ModeBlock", "RedundancyDerivatives", "RobotModel"]
+__all__ = ["IdleFreedom", "Mobility", "ModeBlock", "RedundancyDerivatives", "RobotModel"]
 
 
 class RobotModel:
@@ -53,6 +53,8 @@ class RobotModel:
         lower, upper, velocity_limit: the tree's limits.
         task_frame, task_coordinates: the end-effector task (``task``: with its Jacobian rows).
         mobility: See :class:`Mobility`. ``q_home``: assembled home configuration.
+        idle_freedoms: The motions left free with the actuators locked and the task held, and the
+            coordinate each holds (:class:`~redres.model.analysis.IdleFreedom`).
         mode_blocks: See :class:`ModeBlock`. ``home_mode``: their signs at home.
         equations: The closure equations; ``layout``: the kinematics' velocity index sets.
         data: The per-call data (:class:`~redres.model.kinematics_data.KinematicsData`).
@@ -92,8 +94,10 @@ class RobotModel:
         self.equations = every_row.keeping(self.rows, measure)
         self.loops = list(self.equations.loops)
         self.data.use(self.equations)
-        self.mobility = analysis.check_mobility(self.data, self.joints, self.task, samples, source)
-        self.layout = analysis.velocity_layout(self.data, self.joints, samples)
+        self.idle_freedoms = analysis.find_idle_freedoms(self.data, self.joints, self.q_home, source)
+        self.mobility = analysis.check_mobility(self.data, self.joints, self.task, samples, self.idle_freedoms,
+                                                source)
+        self.layout = analysis.velocity_layout(self.data, self.joints, self.idle_freedoms, samples)
         self.task_joint_names = self.layout.task_joint_names
         self.mode_blocks = analysis.find_mode_blocks(self.data, self.joints, self.layout, samples)
         self.mode_signs = ModeSigns(self.mode_blocks)
