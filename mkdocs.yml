@@ -5,6 +5,8 @@ docs_dir: docs
 strict: true
 theme:
   name: readthedocs
+extra_css:
+  - stylesheets/extra.css
 nav:
   - Home: index.md
   - User guide:
@@ -18,6 +20,7 @@ nav:
   - Spatial robots and task coordinates: spatial.md
   - Benchmarks: benchmarks.md
   - Adding a robot: adding-a-robot.md
+  - Spatial robots: spatial.md
   - Dependencies: dependencies.md
   - API reference: api.md
 markdown_extensions:

@@ -141,11 +141,19 @@ def test_top_level_help_is_plain_text(capsys):
     assert "redundancy resolution" in text
     for markup in ("``", ":func:", ":class:", ":meth:"):
         assert markup not in text
+    assert {"inspect", "plan", "compare"} <= set(COMMANDS)
     for name in COMMANDS:
         assert re.search(rf"^\s+{name}\s+\S", text, re.M), name
 
 
-COMMANDS = ["inspect", "plan", "compare"]
+def _commands() -> list[str]:
+    """The subcommands, as the top-level help lists them."""
+    text = build_parser().format_help()
+    listed = text.split("COMMAND\n", 2)[-1].split("\n\n")[0]
+    return [line.split()[0] for line in listed.splitlines() if re.match(r"^ {4}\S", line)]
+
+
+COMMANDS = _commands()
 
 
 @pytest.mark.parametrize("name", COMMANDS)
