@@ -346,8 +346,11 @@ def test_injected_fault_halts_every_axis_and_keeps_the_log(tmp_path, robot, plan
 
 def test_command_line_run_and_fault_exit(tmp_path, robot, plan, capsys):
     plan_file = plan.save(tmp_path / "plan.npz")
-    assert main(["run", str(plan_file), "--backend", "sim", "--log", str(tmp_path / "sim.npz")]) == 0
+    assert main(["run", str(plan_file), "--backend", "sim", "--log", str(tmp_path / "sim.npz"),
+                 "--plots", str(tmp_path / "plots")]) == 0
     assert "completed" in capsys.readouterr().out
+    for name in ("run_joints.png", "run_pose.png"):
+        assert (tmp_path / "plots" / name).read_bytes().startswith(b"\x89PNG")
     arrays, _, meta = load_log(tmp_path / "sim.npz")
     assert meta["outcome"] == "completed" and np.abs(arrays["measured"] - arrays["reference"]).max() < 1e-6
     status = main(["run", str(plan_file), "--backend", "epos2", "--simulated-drives", "--inject", "emcy@0.3:theta_2",
@@ -363,13 +366,14 @@ def _faster_plan(plan, factor):
     return dataclasses.replace(plan, t=plan.t / factor)
 
 
-@pytest.mark.parametrize("case", ["beyond a limit", "unknown actuator", "duplicate node id", "unreachable bus"])
+@pytest.mark.parametrize("case", ["beyond a limit", "unknown actuator", "duplicate node id", "unreachable bus",
+                                  "other encoder"])
 def test_refused_runs_send_no_motion(tmp_path, robot, plan, case):
     channel, path = _virtual(tmp_path)
     hardware = load_hardware(path, robot)
     drives = SimulatedDrives(hardware, channel, start=plan.actuated[0])
-    run, expected = plan, (NotWithinLimits, ConfigError, ConfigError, HardwareError)[
-        ["beyond a limit", "unknown actuator", "duplicate node id", "unreachable bus"].index(case)]
+    run, expected = plan, (NotWithinLimits, ConfigError, ConfigError, HardwareError, HardwareError)[
+        ["beyond a limit", "unknown actuator", "duplicate node id", "unreachable bus", "other encoder"].index(case)]
     if case == "beyond a limit":
         run, message = _faster_plan(plan, 2.0), "zeta_1: velocity"
     elif case == "unknown actuator":
@@ -378,15 +382,19 @@ def test_refused_runs_send_no_motion(tmp_path, robot, plan, case):
     elif case == "duplicate node id":
         path.write_text(path.read_text().replace("node_id = 6", "node_id = 2"))
         message = "node_id 2 is also the drive of 'theta_2'"
-    else:
+    elif case == "unreachable bus":
         path.write_text(path.read_text().replace(f'channel = "{channel}"', 'channel = "nobody-listens"'))
         message = "theta_1 (node 1) does not answer on virtual channel 'nobody-listens'"
+    else:  # the file says 2048 counts per turn, the drive has 1024
+        path.write_text(path.read_text().replace("encoder_cpt = 1024", "encoder_cpt = 2048", 1))
+        message = ("theta_1 (node 1): the drive's encoder has 1024 counts per turn (0x2210:1), the hardware file says "
+                   "encoder_cpt = 2048")
     with drives:
         with pytest.raises(expected, match=re.escape(message)):
             run_plan(run, robot, "epos2", hardware=path)
         time.sleep(0.05)
     for drive in drives.drives.values():
-        assert drive.moved == [] and drive.records == [] and drive.commands == []
+        assert drive.moved == [] and drive.records == [] and drive.commands == []  # not a controlword
 
 
 def test_a_bus_that_cannot_be_opened(tmp_path, robot, plan):
@@ -394,3 +402,27 @@ def test_a_bus_that_cannot_be_opened(tmp_path, robot, plan):
     path.write_text(HARDWARE.read_text().replace('channel = "can0"', 'channel = "no-such-can9"'))
     with pytest.raises(HardwareError, match="cannot open the CAN bus \\(socketcan channel 'no-such-can9'\\)"):
         run_plan(plan, robot, "epos2", hardware=path)
+
+
+def test_epos2_homing_quick_stop_and_fault_reset(tmp_path, robot):
+    channel, path = _virtual(tmp_path)
+    hardware = load_hardware(path, robot)
+    limits = axis_limits(robot, hardware)
+    start = np.r_[0.3, -0.2, 0.1, 0.01, -0.02, 0.03]
+    drives = SimulatedDrives(hardware, channel, start=start)
+    with drives, open_backend("epos2", robot.actuated_names, hardware=hardware) as backend:
+        backend.configure(limits)
+        backend.enable()
+        assert np.allclose(backend.positions(), start, atol=1e-3)  # within a count
+        backend.home()  # method 35: where the motors stand becomes joint zero (the offsets of the file)
+        assert np.array_equal(backend.positions(), np.zeros(6))
+        backend.quick_stop()
+        time.sleep(0.05)
+        assert all(d.state == "quick stop active" for d in drives.drives.values())
+        drives._fault(drives.drives["theta_3"], 0x2310)  # a fault outside a run, as a drive would raise one
+        time.sleep(0.05)
+        with pytest.raises(HardwareError, match=r"theta_3 \(node 3\) is in fault \(EMCY 0x2310 over-current\)"):
+            backend.enable()
+        backend.fault_reset()
+        backend.enable()
+        assert all(d.state == "operation enabled" for d in drives.drives.values())

@@ -26,6 +26,8 @@ def add_parser(commands) -> argparse.ArgumentParser:
     run.add_argument("plan", help="the plan file (.npz) written by 'redres plan'")
     run.add_argument("--backend", choices=["sim", "epos2"], default="sim",
                      help="sim: ideal in-process drives; epos2: maxon EPOS2 over CANopen (needs the epos2 extra)")
+    run.add_argument("--robot", help="the robot the plan was made for, a bundled name or a URDF/xacro file "
+                                     "(default: the plan's, a bundled robot)")
     run.add_argument("--hardware", metavar="FILE",
                      help="hardware file (.toml): bus, drives, units; default: the robot's bundled one")
     run.add_argument("--simulated-drives", action="store_true",
@@ -76,7 +78,8 @@ def run_command(args: argparse.Namespace) -> None:
     if args.plots and importlib.util.find_spec("matplotlib") is None:
         raise ArgumentError("--plots needs matplotlib: pip install 'redres[plots]'")
     plan = Plan.load(args.plan)
-    robot = load(plan.meta["robot"], **({"variant": plan.meta["variant"]} if plan.meta.get("variant") else {}))
+    robot = load(args.robot or plan.meta["robot"],
+                 **({"variant": plan.meta["variant"]} if plan.meta.get("variant") else {}))
     for fault, _, actuator in faults:
         if actuator is not None and actuator not in robot.actuated_names:
             raise ArgumentError(f"--inject {fault}: no actuator {actuator!r}; actuators: "

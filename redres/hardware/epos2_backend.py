@@ -79,6 +79,15 @@ class Epos2Backend(DriveBackend):
         except (can.CanError, OSError, ValueError, ImportError) as error:
             raise HardwareError(f"cannot open the CAN bus ({bus}): {error}") from None
         self.network = network
+        try:
+            self._find_nodes(bus)
+        except BaseException:
+            self._release()
+            raise
+
+    def _find_nodes(self, bus: str) -> None:
+        """Add every axis's node, check that it answers and that its encoder is the file's."""
+        network = self.network
         for j, axis in enumerate(self.axes):
             node = network.add_node(axis.node_id, canopen.ObjectDictionary())
             node.sdo.RESPONSE_TIMEOUT = SDO_TIMEOUT
@@ -108,10 +117,15 @@ class Epos2Backend(DriveBackend):
             for node in self.nodes:
                 node.nmt.state = "PRE-OPERATIONAL"
         finally:
-            if self._heartbeat_task is not None:
-                self._heartbeat_task.stop()
-            self.network.disconnect()
-            self.network, self.nodes = None, []
+            self._release()
+
+    def _release(self) -> None:
+        """Stop the host's heartbeat and let the bus go."""
+        if self._heartbeat_task is not None:
+            self._heartbeat_task.stop()
+            self._heartbeat_task = None
+        self.network.disconnect()
+        self.network, self.nodes = None, []
 
     # ------------------------------------------------------------ SDO and PDO helpers
     def _read(self, j: int, index: int, subindex: int) -> int:
