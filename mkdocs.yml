@@ -15,6 +15,7 @@ nav:
       - Plans: guide/plans.md
       - Command line: guide/cli.md
       - Running on drives: hardware.md
+      - Smoothing: smoothing.md
   - File formats: formats.md
   - Methods and units: methods.md
   - Spatial robots and task coordinates: spatial.md

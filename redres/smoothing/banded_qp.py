@@ -17,7 +17,7 @@ into one band. Its jobs, one module each:
   certificate.
 
 This module runs them: the condensed interior point within :data:`CONDENSED_ITERATIONS`;
-should it fail or stall, or its proposal not certify, the full-state interior point (time
+should it fail or stall (:data:`CONDENSED_STALL`), or its proposal not certify, the full-state interior point (time
 still linear in n: every form is banded). The polish then certifies the full-state proposal,
 or, where the optimum's active limits are dependent (bang-bang chains between fixed
 accelerations and velocities; round limits do it, e.g. the 3PRRR's 16 m/s^3, 0.8 m/s^2 and
@@ -40,7 +40,7 @@ import numpy as np
 from redres._typing import Matrix
 from redres.exceptions import QPSubproblemFailed
 from redres.smoothing.condensed import Condensed, CondensedNewton
-from redres.smoothing.interior_point import InteriorPointResult, interior_point
+from redres.smoothing.interior_point import interior_point
 from redres.smoothing.polish import polish
 from redres.smoothing.problem import SmoothingProblem, Trajectory
 from redres.smoothing.qp_rows import FAMILIES, RowData, row_data
@@ -49,6 +49,12 @@ from redres.smoothing.state_kkt import StateKKT, StateNewton
 CONDENSED_ITERATIONS = 30
 """Iterations the condensed interior point gets before the full-state one takes over (where
 it converges it takes 13-23 on the bundled tasks; where it stalls it would take hundreds)."""
+
+CONDENSED_STALL = 8
+"""The condensed interior point is left after this many short steps in a row (see
+:func:`~redres.smoothing.interior_point.interior_point`): where it converges, 4 at most on
+the bundled task at dt = 1-4 ms; where it stalls (dt <= 0.5 ms), every step from the 3rd-9th
+on is below 0.6."""
 
 
 @dataclass(frozen=True)
@@ -162,17 +168,20 @@ class _Found:
 def _optimise(data: RowData, tolerance: float, max_iterations: int, max_polish: int) -> _Found:
     """The condensed interior point and its polish, else the full-state ones (see the module)."""
     kkt = StateKKT(data)
-    budget = min(CONDENSED_ITERATIONS, max_iterations)
-    iterations, solves = budget, 0
+    iterations = solves = 0
     try:
-        fast = interior_point(data, CondensedNewton(data, Condensed(data)), tolerance, budget)
+        fast = interior_point(data, CondensedNewton(data, Condensed(data)), tolerance,
+                              min(CONDENSED_ITERATIONS, max_iterations), CONDENSED_STALL)
         iterations = fast.iterations
+        if fast.failure:
+            raise QPSubproblemFailed(fast.failure)
         u, certified, solves = polish(data, fast.active, fast.strength, tolerance, max_polish, kkt)
         return _Found(u, certified, iterations, solves, "condensed")
     except QPSubproblemFailed as error:
         note = f"condensed form: {error}"
-    robust: InteriorPointResult = interior_point(data, StateNewton(data, kkt), tolerance,
-                                                 max_iterations)
+    robust = interior_point(data, StateNewton(data, kkt), tolerance, max_iterations)
+    if robust.failure:
+        raise QPSubproblemFailed(robust.failure)
     iterations += robust.iterations
     try:
         u, certified, more = polish(data, robust.active, robust.strength, tolerance, max_polish, kkt)

@@ -37,6 +37,9 @@ a family with no active row proposes none."""
 STEP_TO_BOUNDARY = 0.995
 """Fraction of the step to the boundary of ``s, z >= 0`` that the interior point takes."""
 
+SHORT_STEP = 0.6
+"""A step below this fraction of the Newton step counts as short (see ``stall``)."""
+
 EXHAUSTED = 1e-4
 """An actuator whose relative gap fell below this times the tolerance is done even if its
 active-set proposal still changes (degenerate sides whose s and z both vanish flip; going on
@@ -67,13 +70,17 @@ class InteriorPointResult:
         active: Proposed active set (L, Nr, n) int8: +1 upper, -1 lower, 0 free.
         strength: The rows' multipliers, both sides summed (L, Nr, n).
         iterations: Iterations done.
-        jerk: The last iterate's jerks (Nr, n) [m/s^3], optimal to the tolerance.
+        jerk: The last iterate's jerks (Nr, n) [m/s^3], optimal to the tolerance (unless
+            ``failure``).
+        failure: Why it stopped short of the tolerance (no convergence within the
+            iterations, or a stall; the message names the actuator and the form), or "".
     """
 
     active: np.ndarray
     strength: Matrix
     iterations: int
     jerk: Matrix
+    failure: str = ""
 
 
 class _Sides:
@@ -99,7 +106,7 @@ class _Sides:
 
 
 def interior_point(data: RowData, newton: NewtonSystem, tolerance: float,
-                   max_iterations: int) -> InteriorPointResult:
+                   max_iterations: int, stall: int | None = None) -> InteriorPointResult:
     """Minimise J under the limits of ``data`` from zero jerk (infeasible start in s, z).
 
     An actuator is done when its relative gap and residuals are below ``tolerance`` and the
@@ -114,13 +121,15 @@ def interior_point(data: RowData, newton: NewtonSystem, tolerance: float,
         newton: The Newton linear algebra (condensed or full-state form).
         tolerance: Relative duality gap, primal and dual residuals that end it.
         max_iterations: Bound on iterations.
+        stall: Give up once an unfinished actuator's steps stayed below :data:`SHORT_STEP`
+            this many iterations in a row (None: never).
 
     Returns:
-        The proposal and the last iterate.
+        The proposal and the last iterate (with ``failure`` set where it did not converge).
 
     Raises:
-        QPSubproblemFailed: A Newton matrix stayed singular, or no convergence (the message
-            names the actuator and the form).
+        QPSubproblemFailed: A Newton matrix stayed singular (the message names the actuator
+            and the form).
     """
     op = Condensed(data)
     nr, n = op.nr, op.n
@@ -136,6 +145,8 @@ def interior_point(data: RowData, newton: NewtonSystem, tolerance: float,
     dual_scale = np.maximum(np.abs(op.adjoint(two_w * data.target)).max(1), _TINY)
     done = np.zeros(nr, dtype=bool)
     on = np.zeros(has.shape, dtype=bool)
+    short = np.zeros(nr, dtype=int)  # consecutive short steps
+    failure = ""
     for it in range(1, max_iterations + 1):
         res = y - data.target
         grad = two_w * res
@@ -161,17 +172,22 @@ def interior_point(data: RowData, newton: NewtonSystem, tolerance: float,
         target_gap = np.minimum(gap_aff / np.maximum(gap, _TINY), 1.0) ** 3 * gap / sides.count
         dy, ds, dz = step.direction(mask * (ds * dz - target_gap[:, None]))
         a = np.where(done, 0.0, STEP_TO_BOUNDARY * _longest(s, z, ds, dz))[:, None]
+        short = np.where(~done & (a[:, 0] < SHORT_STEP), short + 1, 0)
+        if stall is not None and short.max() >= stall:
+            failure = (f"{names[int(np.argmax(short))]}: banded QP interior point ({newton.name} "
+                       f"form) stalled: steps below {SHORT_STEP} of the way for {stall} "
+                       f"iterations, at iteration {it}")
+            break
         y += a * dy
         s += a * ds
         z += a * dz
     else:
-        raise QPSubproblemFailed(f"{names[int(np.argmin(done))]}: banded QP interior point "
-                                 f"({newton.name} form) did not converge in {max_iterations} "
-                                 "iterations")
+        failure = (f"{names[int(np.argmin(done))]}: banded QP interior point ({newton.name} form) "
+                   f"did not converge in {max_iterations} iterations")
     active = np.zeros(data.lower.shape, dtype=np.int8)
     active[on[1]] = 1
     active[on[0]] = -1
-    return InteriorPointResult(active, (mask * z).sum(0), it, y[0])
+    return InteriorPointResult(active, (mask * z).sum(0), it, y[0], failure)
 
 
 @dataclass(frozen=True)
