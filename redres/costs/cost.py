@@ -24,7 +24,7 @@ from ..model.robot_model import RobotModel
 from ..registry import Registry
 from .point import KinematicPoints
 
-COSTS: Registry[type["Cost"]] = Registry("cost", CostNotFound, name_attribute="name")
+COSTS: Registry[type[Cost]] = Registry("cost", CostNotFound, name_attribute="name")
 """Registered cost classes by name; registering a class sets its ``name``."""
 
 

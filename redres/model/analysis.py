@@ -452,10 +452,8 @@ def find_mode_blocks(data: KinematicsData, joints: JointSets, layout: VelocityLa
     """The diagonal blocks of the inverse-kinematics Jacobian's block-triangular form (strongly
     connected components of its sparsity pattern at the samples, after a maximum matching)."""
     unknown_v = layout.unknown_v
-    pattern = None
-    for q in samples:
-        nonzero = np.abs(data.equations.system(data.states(q[None]))[1][0][:, unknown_v]) > 1e-9
-        pattern = nonzero if pattern is None else pattern | nonzero
+    pattern = np.any([np.abs(data.equations.system(data.states(q[None]))[1][0][:, unknown_v]) > 1e-9
+                      for q in samples], axis=0)
     matching = maximum_bipartite_matching(scipy.sparse.csr_matrix(pattern), perm_type="column")
     # matching[row] = column; edges column -> columns that the row matched to it touches
     row_of = np.empty(len(matching), dtype=int)

@@ -13,7 +13,7 @@ else in numpy beside them.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -97,7 +97,7 @@ class ClosureEquations:
         """Number of kept loop rows."""
         return len(self.gather[0])
 
-    def wanted_rows(self, frames: int, tracked: Sequence[int]) -> np.ndarray | None:
+    def wanted_rows(self, frames: int, tracked: Iterable[int]) -> np.ndarray | None:
         """The Jacobian rows (frames, 6) that these equations and the ``tracked`` frame slots (positions
         only) read; None (all) before the loop rows are selected."""
         if not self.selected:

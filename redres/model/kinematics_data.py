@@ -70,7 +70,7 @@ class KinematicsData:
         Raises:
             FrameNotFound: If a frame does not exist.
         """
-        new = []
+        new: list[int] = []
         for frame in self.frame_ids(frames):
             if frame not in self.slots:
                 # a frame placed like one already evaluated (a cut frame at a link's point) shares its slot

@@ -93,20 +93,21 @@ class TreeKinematics:
         self.model = model
         self.frames = tuple(int(f) for f in frames)
         self._data = model.createData()
-        self._plans: dict[tuple[bytes, bytes], tuple[np.ndarray, ...]] = {}
+        self._plans: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         joints = [_native_joint(model.joints[i]) for i in range(1, model.njoints)]
         self._vectorized = all(joint is not None for joint in joints)
         if not self._vectorized:
             return
+        native = [joint for joint in joints if joint is not None]  # all of them
         # per joint (index 0: the universe): parent, configuration entry, revolute?, and the columns of
         # [R0, R0 K, R0 K^2, R0 a, t0] for placement (R0, t0) and axis a (K: a's cross matrix)
         self._parents = np.array(model.parents, dtype=np.int64)
         self._idx_q = np.array([0] + [model.joints[i].idx_q for i in range(1, model.njoints)], dtype=np.int64)
-        self._revolute = np.array([False] + [joint[0] for joint in joints])
-        self._unbounded = np.array([False] + [joint[2] for joint in joints])
+        self._revolute = np.array([False] + [joint[0] for joint in native])
+        self._unbounded = np.array([False] + [joint[2] for joint in native])
         self._constants = np.zeros((model.njoints, 11, 3))
         for i in range(1, model.njoints):
-            rotation, axis = model.jointPlacements[i].rotation, joints[i - 1][1]
+            rotation, axis = model.jointPlacements[i].rotation, native[i - 1][1]
             skew = _skew(axis)
             self._constants[i] = np.column_stack([rotation, rotation @ skew, rotation @ skew @ skew,
                                                   rotation @ axis, model.jointPlacements[i].translation]).T
@@ -215,13 +216,16 @@ class TreeKinematics:
         """
         key = (slots.tobytes(), components.tobytes())
         if key not in self._plans:
-            source_component, source_pair, place = [], [], []
+            source_component: list[int] = []
+            source_pair: list[int] = []
+            place: list[int] = []
             for r, (slot, component) in enumerate(zip(slots, components)):
                 for p in np.flatnonzero(self._pair_frame == slot):
                     source_component.append(component)
-                    source_pair.append(p)
+                    source_pair.append(int(p))
                     place.append(r * self.model.nv + self._pair_column[p])
-            self._plans[key] = tuple(np.array(a, dtype=np.int64) for a in (source_component, source_pair, place))
+            self._plans[key] = (np.array(source_component, dtype=np.int64), np.array(source_pair, dtype=np.int64),
+                                np.array(place, dtype=np.int64))
         return self._plans[key]
 
     def _evaluate(self, q: np.ndarray) -> FrameStates:

@@ -6,6 +6,7 @@ held), which the comparison's plots draw under the task path (:mod:`redres.plots
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -73,14 +74,19 @@ def compare_variants(robot_name: str, task_file: str | Path | None = None, confi
         robot = load(robot_name, variant=variant)
         comparison.robots[variant] = robot
         try:
-            comparison.plans[variant] = plan(
-                robot, task, config, progress=(lambda s, d, t, v=variant: progress(f"{v} {s}", d, t)) if progress else None)
+            comparison.plans[variant] = plan(robot, task, config, progress=None if progress is None
+                                             else functools.partial(_prefixed, progress, variant))
         except RedresError as error:
             comparison.failures[variant] = str(error)
     if not comparison.plans:
         raise RedresError("no variant could be planned: " + "; ".join(f"{v}: {e}" for v, e in
                                                                        comparison.failures.items()))
     return comparison
+
+
+def _prefixed(progress: Callable[[str, int, int], None], variant: str, stage: str, done: int, total: int) -> None:
+    """``progress`` with the stage named after the variant."""
+    progress(f"{variant} {stage}", done, total)
 
 
 def singularity_grid(robot: RobotModel, pose: np.ndarray, q_start: np.ndarray, coordinates: tuple[int, int],

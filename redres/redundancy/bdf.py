@@ -139,14 +139,14 @@ def _diagonal_places(count: int, nr: int, offset: int) -> tuple[np.ndarray, np.n
 
 
 def solve_bdf(flow: Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndarray, q: np.ndarray,
-               hessians: np.ndarray | None, tolerance: float, fresh_hessians: bool,
+               start_hessians: np.ndarray | None, tolerance: float, fresh_hessians: bool,
                evaluated: tuple[np.ndarray, np.ndarray] | None = None) -> Grid:
     """Solve the BDF equations on the poses ``rows`` by Newton; the first ``len(history)`` are known.
 
     Args:
         history: zeta at the known first rows, shape (m, Nr), m >= 1.
         zeta, q: Starting iterate of the unknown steps, shapes (K, Nr), (K, nq).
-        hessians: Hessians to start the iterations with (K, Nr, Nr), or None.
+        start_hessians: Hessians to start the iterations with (K, Nr, Nr), or None (evaluated then).
         fresh_hessians: Return Hessians evaluated at the solution (to start a finer grid).
         evaluated: H (K,) and grad H (K, Nr) at the starting iterate when known (q closed there).
 
@@ -172,9 +172,8 @@ def solve_bdf(flow: Flow, rows: np.ndarray, history: np.ndarray, zeta: np.ndarra
         return np.einsum("kj,kjr->kr", coefficients, np.vstack([history, z])[index]) - steps[:, None] * g
 
     residual = residual_of(zeta, gradients)
-    fresh = hessians is None
-    if fresh:
-        hessians = flow.hessians(q, gradients)
+    fresh = start_hessians is None
+    hessians = flow.hessians(q, gradients) if start_hessians is None else start_hessians
     norm = np.abs(residual).max()
     iterations, stalled = 0, 0
 

@@ -40,7 +40,7 @@ class Maps(NamedTuple):
     def at(robot: RobotModel, q: np.ndarray) -> Maps:
         """The maps at closed configurations ``q`` (K, nq)."""
         pose, redundant = robot.velocity_maps(q)
-        return Maps(pose, redundant, robot.redundancy_derivatives(q, curvatures=True).curvatures)
+        return Maps(pose, redundant, KinematicPoints(robot, q, curved=len(q)).curvatures)
 
     @staticmethod
     def stacked(parts: list[Maps | None]) -> Maps | None:
@@ -120,7 +120,7 @@ class Flow:
                 at = KinematicPoints(self.robot, stacked, curved=count)
                 all_values, all_gradients = self.cost.evaluate(at)
                 values[reached], gradients[reached] = all_values[:count], all_gradients[:count]
-                if with_hessians:
+                if hessians is not None:
                     hessians[reached] = self._differences(all_gradients[:count], all_gradients[count:])
                 if reached.all():
                     pose_maps, redundant_maps = self.robot.velocity_maps(stacked)  # as the cost's: cached

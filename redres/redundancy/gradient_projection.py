@@ -155,35 +155,36 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
         loose = max(tolerance, _START_TOLERANCE if strides else _ESTIMATE_TOLERANCE * accuracy)
         try:
             zeta, q, hessians = _start_on(flow, rows, start, solved)
-            solved = solve_bdf(flow, np.append(0, rows), zeta0[None], zeta, q, hessians, loose,
-                                fresh_hessians=bool(strides))  # a finer grid follows: fresh Hessians start it
+            grid = solve_bdf(flow, np.append(0, rows), zeta0[None], zeta, q, hessians, loose,
+                             fresh_hessians=bool(strides))  # a finer grid follows: fresh Hessians start it
         except StepFailed:
             rows = np.arange(1, n + 1)
-            solved = _march(flow, np.arange(n + 1), start, solved, tolerance, accuracy)
+            grid = _march(flow, np.arange(n + 1), start, solved, tolerance, accuracy)
             strides = []
+        solved = grid
         lengths = np.diff(np.append(0, rows))
-        coarse = (solved.errors > accuracy) & (lengths > 1)  # steps to split
+        coarse = (grid.errors > accuracy) & (lengths > 1)  # steps to split
         if progress is not None:
             progress(level, level + len(strides) + int(coarse.any() and not strides))
         if strides:
             continue
         if not coarse.any():
             break
-        rows = _split(rows, lengths, coarse, solved.errors / accuracy)
-    if len(rows) < n and (solved.errors > _SUSPECT * accuracy).any():
+        rows = _split(rows, lengths, coarse, grid.errors / accuracy)
+    if len(rows) < n and (grid.errors > _SUSPECT * accuracy).any():
         # one-sample steps far above the accuracy: the flow jumps there, or the coarse grids led to a
         # spurious root of the BDF equations; the march tells them apart (a merely fast flow, a few
         # times the accuracy at the task's step, is left as it is)
         rows = np.arange(1, n + 1)
-        solved = _march(flow, np.append(0, rows), start, solved, tolerance, accuracy)
-    if solved.residual > tolerance:
-        solved = solve_bdf(flow, np.append(0, rows), zeta0[None], solved.zeta, solved.q, solved.hessians,
-                            tolerance, fresh_hessians=False, evaluated=(solved.values, solved.gradients))
-    knots, zetas, configurations, slopes = _with_start(start, solved)
+        grid = _march(flow, np.append(0, rows), start, grid, tolerance, accuracy)
+    if grid.residual > tolerance:
+        grid = solve_bdf(flow, np.append(0, rows), zeta0[None], grid.zeta, grid.q, grid.hessians,
+                         tolerance, fresh_hessians=False, evaluated=(grid.values, grid.gradients))
+    knots, zetas, configurations, slopes = _with_start(start, grid)
     zeta = zetas if len(knots) == n + 1 else hermite(task.time, task.time[knots], zetas, slopes)
-    return ReferenceMotion(flow, zeta, knots, configurations, slopes, np.concatenate([value0, solved.values]),
-                           solved.iterations, solved.residual, float(solved.errors.max()),
-                           Maps.stacked([start.maps, solved.maps]))
+    return ReferenceMotion(flow, zeta, knots, configurations, slopes, np.concatenate([value0, grid.values]),
+                           grid.iterations, grid.residual, float(grid.errors.max()),
+                           Maps.stacked([start.maps, grid.maps]))
 
 
 def _split(rows: np.ndarray, lengths: np.ndarray, coarse: np.ndarray, excess: np.ndarray) -> np.ndarray:
@@ -270,7 +271,8 @@ def _march(flow: Flow, rows: np.ndarray, start: Grid, solved: Grid | None, toler
         RedresError: A single step has no solution (names its time).
     """
     count, nr = len(rows) - 1, start.zeta.shape[1]
-    zeta_all, q_all = np.vstack([start.zeta, np.empty((count, nr))]), np.vstack([start.q, np.empty((count, start.q.shape[1]))])
+    zeta_all = np.vstack([start.zeta, np.empty((count, nr))])
+    q_all = np.vstack([start.q, np.empty((count, start.q.shape[1]))])
     values, gradients = np.empty(count), np.empty((count, nr))
     hessians, errors = np.empty((count, nr, nr)), np.empty(count)
     guide = None if solved is None else _start_on(flow, rows[1:], start, solved)[0]
@@ -286,7 +288,7 @@ def _march(flow: Flow, rows: np.ndarray, start: Grid, solved: Grid | None, toler
         for guided in ((True, False) if guide is not None else (False,)):
             # the coarser solution, moved to start where this window starts; else zeta held still
             guess = (guide[done: done + size] - (guide[done - 1] if done else start.zeta[0]) + zeta_start
-                     if guided else np.broadcast_to(zeta_start, (size, nr)).copy())
+                     if guided and guide is not None else np.broadcast_to(zeta_start, (size, nr)).copy())
             try:
                 q_guess = flow.robot.inverse_kinematics_path(flow.poses[window[known:]], guess, q_start=q_start,
                                                              mode=flow.mode, times=flow.times[window[known:]])
