@@ -56,7 +56,7 @@ def test_coordinates_and_their_jacobian(names):
         values, matrix = task.terms(p[None], r[None], jac[None])
         relative = task.axes.T @ r
         full = np.concatenate([task.axes.T @ (p - task.origin), pin.log3(relative)])
-        expected = [full["x y z rx ry rz".split().index(n)] for n in names]
+        expected = [full[["x", "y", "z", "rx", "ry", "rz"].index(n)] for n in names]
         if task.planar and "rz" in names:
             expected[names.index("rz")] = np.arctan2(relative[1, 0], relative[0, 0])
         assert np.allclose(values[0], expected, atol=1e-12)

@@ -4,12 +4,11 @@ tests/reference/hexapod_closed_form.py, and its default task's type-II singulari
 import numpy as np
 import pinocchio as pin
 import pytest
+from reference import hexapod_closed_form as hexapod
 
 from redres.model.description import expand_xacro, parse_urdf
 from redres.model.loading import bundled_robots
 from redres.tasks import load_task
-
-from reference import hexapod_closed_form as hexapod
 
 VARIANTS = ("6-UPS", "6-PUPS")
 
