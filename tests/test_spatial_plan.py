@@ -127,3 +127,15 @@ def test_plan_the_default_task(robots):
     robot = robots["6-PUPS"]
     task = _task(robot)
     _check_plan(robot, plan(robot, task), task)
+
+
+def test_a_task_turning_past_pi_is_refused_naming_the_time(robots, tmp_path):
+    from redres.exceptions import ConfigError
+
+    path = tmp_path / "too_far.toml"
+    path.write_text('coordinates = ["x", "y", "z", "rx", "ry", "rz"]\ndt = 0.1\n'
+                    "poses = [[0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 4.0]]\ndurations = [1.0]\n")
+    task = load_task(path)
+    first = int(np.argmax(np.abs(task.poses[:, 5]) >= np.pi))
+    with pytest.raises(ConfigError, match=f"t = {task.time[first]:.4f} s: the rotation vector"):
+        plan(robots["6-PUPS"], task)

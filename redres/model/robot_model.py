@@ -131,18 +131,25 @@ class RobotModel:
         values = self.equations.task_terms(self.data.states(configurations))[0]
         return values[0] if single else values
 
-    def check_task_coordinates(self, coordinates: Sequence[str], task: str) -> None:
-        """Check that a task's coordinates are this robot's task coordinates, in their order.
+    def check_task_coordinates(self, coordinates: Sequence[str], task: str, poses: np.ndarray | None = None,
+                               times: np.ndarray | None = None) -> None:
+        """Check that a task's coordinates are this robot's task coordinates, in their order, and
+        that its ``poses`` (N, m), if given, are orientations (rotation vectors below pi).
 
         Args:
             coordinates: The task's coordinate names. task: The task's name, for the message.
+            poses, times: Its poses and their times [s] (N,), for the message.
 
         Raises:
-            ConfigError: They differ (naming both).
+            ConfigError: They differ (naming both), or a pose is not an orientation (naming it).
         """
         if tuple(coordinates) != tuple(self.task_coordinates):
             raise ConfigError(f"task {task!r} has coordinates {list(coordinates)} but robot "
                               f"{self.name!r} has {self.task_coordinates}")
+        found = None if poses is None else self.equations.task.unrepresentable(poses)
+        if found:
+            where = f"pose {found[0]}" if times is None else f"t = {times[found[0]]:.4f} s"
+            raise ConfigError(f"task {task!r}: {where}: {found[1]}")
 
     def actuated(self, q: np.ndarray) -> np.ndarray:
         """Actuated joint values at ``q`` in ``actuated_names`` order [m or rad], shape (..., actuators)."""

@@ -157,17 +157,25 @@ class TaskCoordinates:
         relative = self._in_reference(rotations)
         return bool(np.abs(relative[:, 2, :2]).max(initial=0.0) < 1e-12)
 
-    def check_poses(self, poses: np.ndarray) -> None:
-        """Raise ValueError for rotation vectors (rows of ``poses`` (..., m)) of pi or more [rad]."""
+    def unrepresentable(self, poses: np.ndarray) -> tuple[int, str] | None:
+        """The index of the first of ``poses`` (N, m) that is no orientation (a rotation vector of pi or
+        more [rad]) and why; None if every pose is one."""
         index = self._rows(ANGULAR_COORDINATES)[0]
         if self.planar or not len(index):
-            return
-        norms = np.linalg.norm(np.asarray(poses)[..., index], axis=-1)
-        if np.any(norms >= np.pi):
-            first = np.unravel_index(int(np.argmax(norms >= np.pi)), norms.shape)
-            raise ValueError(f"pose {first}: the rotation vector ({' '.join(self.names[i] for i in index)}) has "
-                             f"norm {norms[first]:.6g} rad; it must be below pi (a turn of less than 180 deg "
-                             f"from the reference frame {self.reference or 'world'})")
+            return None
+        norms = np.linalg.norm(np.asarray(poses, dtype=float).reshape(-1, len(self.names))[:, index], axis=-1)
+        if not np.any(norms >= np.pi):
+            return None
+        first = int(np.argmax(norms >= np.pi))
+        return first, (f"the rotation vector ({' '.join(self.names[i] for i in index)}) has norm "
+                       f"{norms[first]:.6g} rad; it must be below pi (a turn of less than 180 deg from the "
+                       f"reference frame {self.reference or 'world'})")
+
+    def check_poses(self, poses: np.ndarray) -> None:
+        """Raise ValueError for a rotation vector of pi or more [rad] among ``poses`` (..., m)."""
+        found = self.unrepresentable(poses)
+        if found:
+            raise ValueError(f"pose {found[0]}: {found[1]}")
 
     @property
     def weights(self) -> np.ndarray:

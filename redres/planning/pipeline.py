@@ -108,7 +108,7 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
     if not isinstance(task, Task) or not isinstance(config, PlanningConfig):
         raise ConfigError(f"plan: expected a Task (or its file) and a PlanningConfig (or its file), got "
                           f"{type(task).__name__} and {type(config).__name__}")
-    robot.check_task_coordinates(task.coordinates, task.name)
+    robot.check_task_coordinates(task.coordinates, task.source or task.name, task.poses, task.time)
     n, nr = task.stages, len(robot.redundant_names)
     weights = Weights(**{**Weights.paper().__dict__, **config.smoothing})
     limits = _limits(robot, config)
