@@ -12,7 +12,7 @@ from redres.model import newton
 from redres.model.equations import ClosureEquations
 from redres.planning.pipeline import default_task
 
-from conftest import load_variant
+from bundled import load_variant
 
 
 def _both_paths(robot: redres.RobotModel, monkeypatch: pytest.MonkeyPatch, solve):

@@ -14,7 +14,7 @@ import pinocchio as pin
 from redres.model import tree_kernels
 from redres.model.tree_kinematics import TreeKinematics
 
-from conftest import load_variant
+from bundled import load_variant
 
 KERNELS = ("redres.model.tree_kernels", "redres.model.closure_kernels", "redres.model.map_kernels",
            "redres.smoothing.band_kernels", "redres.costs.cost_kernels")

@@ -17,7 +17,7 @@ from redres.model.loading import bundled_robots
 from redres.planning import default_config, default_task
 from redres.tasks import Task, quintic_segments
 
-from conftest import load_variant
+from bundled import load_variant
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ import pytest
 from redres.costs import COSTS, Cost, KinematicPoints, WeightedSum, build_cost
 from redres.exceptions import ConfigError, CostNotFound
 
-from conftest import VARIANTS, load_variant
+from bundled import VARIANTS, load_variant
 from reference import prrr_closed_form as cf
 
 REDUNDANT_VARIANTS = [v for v in VARIANTS if VARIANTS[v]]

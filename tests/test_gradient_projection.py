@@ -16,7 +16,7 @@ from redres.exceptions import ConfigError, RedresError
 from redres.redundancy import gradient_projection, maximize_at_pose
 from redres.tasks import Task, quintic_segments
 
-from conftest import load_variant
+from bundled import load_variant
 
 SI_WEIGHTS = {"jacobian_isotropy": 0.75, "link_distance": 75.0, "stroke_barrier": 0.025}
 

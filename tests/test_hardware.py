@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import load_variant
+from bundled import load_variant
 
 import redres
 from redres.cli import build_parser, main

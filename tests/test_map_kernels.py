@@ -10,7 +10,7 @@ import pytest
 
 from redres.model import differential, map_kernels
 
-from conftest import load_variant
+from bundled import load_variant
 
 
 def test_tangent_maps_solve_their_defining_equations() -> None:

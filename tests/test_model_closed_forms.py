@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from conftest import VARIANTS, load_variant
+from bundled import VARIANTS, load_variant
 from reference import prrr_closed_form as cf
 
 POSES_PER_VARIANT = 120

@@ -14,7 +14,7 @@ from redres.exceptions import (DescriptionError, FrameNotFound, JointNotFound, M
 from redres.model.description import expand_xacro
 from redres.model.loading import bundled_robots
 
-from conftest import load_variant
+from bundled import load_variant
 from reference import prrr_closed_form as cf
 
 

@@ -22,7 +22,7 @@ from redres.planning import PlanningConfig, default_config, default_task, load_c
 from redres.planning.plan_file import Plan
 from redres.tasks import Task, load_task, quintic_segments
 
-from conftest import load_variant
+from bundled import load_variant
 
 _PLANS: dict[str, Plan] = {}
 

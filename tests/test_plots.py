@@ -13,7 +13,7 @@ from redres.planning.compare import Comparison, singularity_grid
 from redres.plots import actuators_figure, path_figure, plot_comparison, zeta_figure
 from redres.tasks import Task, quintic_segments
 
-from conftest import load_variant
+from bundled import load_variant
 
 
 @pytest.fixture(scope="module")

@@ -99,7 +99,7 @@ def test_planar_robot_in_a_tilted_plane_plans_as_in_the_world_plane():
     """The 3PRRR mounted in a tilted plane, its task x y rz measured in that plane's frame: the
     same actuator values along the pick-and-place as the 3PRRR in the world's x-y plane, and its
     platform where the plane's placement puts it."""
-    from conftest import load_variant
+    from bundled import load_variant
 
     from redres.model.description import expand_xacro, parse_urdf
     from redres.model.loading import bundled_robots

@@ -11,7 +11,7 @@ import pytest
 
 from redres.model.tree_kinematics import TreeKinematics
 
-from conftest import load_variant
+from bundled import load_variant
 
 LWA = pin.LOCAL_WORLD_ALIGNED
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import load_variant
+from bundled import load_variant
 
 
 def _scaled(jacobian: np.ndarray, robot, scale: float) -> np.ndarray:
