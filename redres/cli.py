@@ -314,6 +314,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .hardware.command import add_parser as add_run_parser
     add_run_parser(commands)
+    from .viewer.command import add_parser as add_view_parser
+    add_view_parser(commands)
     return parser
 
 

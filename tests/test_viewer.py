@@ -3,6 +3,7 @@ closes the loops, rebuilt from the transforms sent to the meshcat server (not fr
 
 from __future__ import annotations
 
+import shutil
 import socket
 
 import numpy as np
@@ -13,6 +14,8 @@ from lxml import etree
 
 import redres
 from redres import viewer
+from redres.model.loading import robots_directory
+from redres.viewer.sliders import Sliders
 
 
 
@@ -77,11 +80,12 @@ def _displays(commands: list[dict], first_path: str) -> list[dict[str, np.ndarra
     return shown
 
 
-def _cut_gaps(robot, scene, transforms: dict[str, np.ndarray]) -> np.ndarray:
+def _cut_gaps(robot, scene, transforms: dict[str, np.ndarray], geometry=None) -> np.ndarray:
     """Per loop cut, the distance [m] and the axis misalignment between its two frames, from the
     sent transforms of the link shapes that carry them (the shapes' placements on their joints
     read from the URDF by Pinocchio, the cut's placement from the description)."""
-    geometry = pin.buildGeomFromUrdfString(robot.model, robot.description.urdf, pin.GeometryType.VISUAL)
+    if geometry is None:
+        geometry = pin.buildGeomFromUrdfString(robot.model, robot.description.urdf, pin.GeometryType.VISUAL)
     carried = {}
     for shape in geometry.geometryObjects:
         carried.setdefault(shape.parentJoint, shape)
@@ -197,3 +201,47 @@ def test_server_on_localhost_only_and_closed_after():
             assert _listening_addresses(port) == {"0100007F"}  # 127.0.0.1, nothing else
     for port in ports:
         assert not _listening(port)
+
+
+def test_robot_without_visuals_drawn_with_simple_shapes(tmp_path, server):
+    folder = tmp_path / "bare_five_bar"
+    shutil.copytree(robots_directory() / "five_bar", folder)
+    urdf = folder / "five_bar.urdf"
+    root = etree.parse(str(urdf))
+    for visual in root.iterfind(".//visual"):
+        visual.getparent().remove(visual)
+    root.write(str(urdf))
+    robot = redres.load(folder)
+    recorder = Recorder(server.visualizer)
+    scene = viewer.RobotScene(robot, server.visualizer)
+    assert pin.buildGeomFromUrdfString(robot.model, robot.description.urdf, pin.GeometryType.VISUAL).ngeoms == 0
+    cylinders = [c for c in recorder.of_type("set_object") if "/visuals/" in c["path"]
+                 and c["object"]["geometries"][0]["type"] == "CylinderGeometry"]
+    moving = {robot.model.names[j] for j in range(1, robot.model.njoints)}
+    assert {c["path"].split("/")[-1].split("::")[0] for c in cylinders} == moving  # a bar on every moving body
+    first = "/meshcat/" + scene.visual_path(scene.geometry.geometryObjects[0].name)
+    gaps = _cut_gaps(robot, scene, _displays(recorder.commands, first)[-1], geometry=scene.geometry)
+    assert gaps[:, 0].max() < 1e-9
+
+
+def test_sliders_move_the_closed_mechanism(prrr, server):
+    scene = viewer.RobotScene(prrr, server.visualizer)
+    sliders = Sliders(server, scene)
+    recorder = Recorder(server.visualizer)
+    assert sliders.apply({"zeta_1": 0.1, "task rz": 0.05})
+    first = "/meshcat/" + scene.visual_path(scene.geometry.geometryObjects[0].name)
+    transforms = _displays(recorder.commands, first)[-1]
+    assert _cut_gaps(prrr, scene, transforms).max() < 1e-9
+    carriage = _world("/meshcat/" + scene.visual_path("carriage_1_0"), transforms)[:3, 3]
+    guide = _world("/meshcat/" + scene.visual_path("guide_1_0"), transforms)
+    along = guide[:3, :3].T @ (carriage - guide[:3, 3])  # the carriage on its guide, in the guide's frame
+    assert along[0] == pytest.approx(0.1, abs=1e-9)
+    platform = _world("/meshcat/" + scene.visual_path("platform_0"), transforms)
+    assert np.arctan2(platform[1, 0], platform[0, 0]) == pytest.approx(0.05, abs=1e-9)
+    status = [c for c in recorder.of_type("set_control") if c["name"] == "status"][-1]["value"]
+    expected = prrr.singularity_indicators(sliders.q)["type2"]
+    assert status == f"1/cond(A) = {expected:.4g}"
+    before = sliders.q.copy()
+    assert not sliders.apply({"task x": 5.0})  # out of reach: stays, says so
+    assert np.array_equal(sliders.q, before)
+    assert [c for c in recorder.of_type("set_control") if c["name"] == "status"][-1]["value"].startswith("not reached")

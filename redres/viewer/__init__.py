@@ -10,13 +10,19 @@ Example:
     ...     viewer.write_html(server.visualizer, "plan.html")
 """
 
-from ..exceptions import ViewerError
-from .colormap import condition_color
-from .page import write_html
-from .playback import Trajectory, animation, play
-from .scene import RobotScene
-from .server import ViewerServer
-from .view import check_plan, show
+from importlib import import_module
 
-__all__ = ["RobotScene", "Trajectory", "ViewerError", "ViewerServer", "animation", "check_plan", "condition_color",
-           "play", "show", "write_html"]
+from ..exceptions import ViewerError
+
+_PLACES = {
+    "RobotScene": "scene", "Trajectory": "playback", "ViewerServer": "server", "animation": "playback",
+    "check_plan": "view", "condition_color": "colormap", "play": "playback", "show": "view", "write_html": "page",
+}
+__all__ = sorted([*_PLACES, "ViewerError"])
+
+
+def __getattr__(name: str):
+    """Import on first use, so that ``redres view --help`` and the command line need no meshcat."""
+    if name in _PLACES:
+        return getattr(import_module(f".{_PLACES[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -12,16 +12,21 @@ callback is JavaScript run in the page. This program (run as
 * a browser's ``{"type": "control", "name", "value"}`` message is kept, and the ZeroMQ
   request ``control_events`` answers the values changed since the last request (JSON).
 
-It prints ``zmq_url=...`` and ``web_url=...`` on two lines, like meshcat's server.
+It prints ``zmq_url=...`` and ``web_url=...`` on two lines, like meshcat's server, and
+ends by itself once the process that started it is gone (its parent changes), so that no
+server outlives its command even if that command is killed.
 """
 
 from __future__ import annotations
 
 import json
+import os
 
+import tornado.ioloop
 import tornado.web
 from meshcat.servers import zmqserver
 
+ORPHAN_CHECK = 1.0  # [s] between two looks at whether the parent process is still there
 CONTROL_COMMANDS = ("set_control", "set_control_value", "delete_control")
 LOCALHOST = "127.0.0.1"
 
@@ -83,10 +88,17 @@ class LocalBridge(zmqserver.ZMQWebSocketBridge):
 
 
 def main() -> None:
-    """Run the bridge until killed."""
+    """Run the bridge until killed or orphaned."""
+    parent = os.getppid()
     bridge = LocalBridge()
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
+
+    def stop_if_orphaned():
+        if os.getppid() != parent:
+            bridge.ioloop.stop()
+
+    tornado.ioloop.PeriodicCallback(stop_if_orphaned, ORPHAN_CHECK * 1000).start()
     bridge.run()
 
 

@@ -35,13 +35,12 @@ def side_by_side(robots: Sequence[RobotModel], visualizer: meshcat.Visualizer, n
     for scene, offset in zip(scenes, offsets):
         scene.move_to(offset)
     frame_camera(visualizer, centre=np.mean([o + scene.centre for o, scene in zip(offsets, scenes)], axis=0),
-                 width=step * len(scenes))
+                 distance=0.9 * step * (1.0 + 0.6 * (len(scenes) - 1)))
     return scenes
 
 
-def frame_camera(visualizer: meshcat.Visualizer, centre: np.ndarray, width: float) -> None:
-    """Point the camera at ``centre`` [m] from above and in front, so that ``width`` [m] fits."""
+def frame_camera(visualizer: meshcat.Visualizer, centre: np.ndarray, distance: float) -> None:
+    """Point the camera at ``centre`` from above and in front, ``distance`` away [m]."""
     visualizer["/Cameras/default"].set_transform(tf.translation_matrix(centre))
-    distance = 0.9 * width
     # the camera's own node is three.js's y-up frame: (x, y, z) there is (x, -z, y) in the world
     visualizer["/Cameras/default/rotated/<object>"].set_property("position", [0.0, distance, 0.55 * distance])
