@@ -26,7 +26,7 @@ def _fake_plan(path, robot: str, variant: str | None, nq: int = 12):
     meta = {"robot": robot, "dt": 0.002} | ({"variant": variant} if variant else {})
     redres.Plan(t=np.arange(n) * 0.002, pose=np.zeros((n, 3)), zeta_ref=np.zeros((n, 3)), zeta=np.zeros((n, 3)),
                 zeta_vel=np.zeros((n, 3)), zeta_acc=np.zeros((n, 3)), jerk=np.zeros((n - 1, 3)),
-                actuated=np.zeros((n, 6)), actuated_names=["a"] * 6, q=np.zeros((n, nq)), type2=np.ones(n),
+                actuated=np.zeros((n, 6)), actuated_names=["a"] * 6, q=np.zeros((n, nq)), q_names=["j"] * nq, type2=np.ones(n),
                 det_a=np.ones(n), meta=meta).save(path)
     return path
 
