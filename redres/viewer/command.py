@@ -19,9 +19,17 @@ from ..planning.plan_file import Plan
 from .colormap import DEFAULT_SCALE
 
 
+EXAMPLES = """examples:
+  redres view 3prrr
+  redres view 3prrr --plan plan.npz --speed 0.5
+  redres view 3prrr --plan 3rrr.npz --plan 3prrr.npz --html compare.html"""
+
+
 def add_parser(commands) -> argparse.ArgumentParser:
     """Add the ``view`` command to the ``redres`` command's subparsers."""
-    view = commands.add_parser("view", help="look at a robot and its plans in meshcat (3-D, in a browser)")
+    summary = "look at a robot and its plans in meshcat (3-D, in a browser), with sliders"
+    view = commands.add_parser("view", help=summary, description=summary, epilog=EXAMPLES,
+                               formatter_class=argparse.RawDescriptionHelpFormatter)
     view.add_argument("robot", help="bundled robot name or URDF/xacro path")
     view.add_argument("--variant", help="xacro 'variant' argument (default: each plan's own variant)")
     view.add_argument("--plan", action="append", default=[], metavar="PLAN",
