@@ -12,10 +12,12 @@ from __future__ import annotations
 import struct
 import time
 from collections import deque
+from functools import partial
 
 import can
 import canopen
 import numpy as np
+from canopen.network import PeriodicMessageTask
 
 from ..exceptions import DriveFault, HardwareError
 from . import epos2_objects as od
@@ -57,7 +59,7 @@ class Epos2Backend(DriveBackend):
         self.homing_method = homing_method
         self.network: canopen.Network | None = None
         self.nodes: list[canopen.RemoteNode] = []
-        self._heartbeat_task = None
+        self._heartbeat_task: PeriodicMessageTask | None = None
         self._faults: deque = deque()
         self._emcy: dict[int, str] = {}
         self._heartbeats: dict[int, float] = {}
@@ -67,6 +69,11 @@ class Epos2Backend(DriveBackend):
         self._run_start: float | None = None
 
     # ------------------------------------------------------------ connection
+    def _net(self) -> canopen.Network:
+        if self.network is None:
+            raise HardwareError("epos2: not connected (use the backend as a context manager, or connect())")
+        return self.network
+
     def _where(self, j: int) -> str:
         return f"{self.axes[j].actuator} (node {self.axes[j].node_id})"
 
@@ -87,7 +94,7 @@ class Epos2Backend(DriveBackend):
 
     def _find_nodes(self, bus: str) -> None:
         """Add every axis's node, check that it answers and that its encoder is the file's."""
-        network = self.network
+        network = self._net()
         for j, axis in enumerate(self.axes):
             node = network.add_node(axis.node_id, canopen.ObjectDictionary())
             node.sdo.RESPONSE_TIMEOUT = SDO_TIMEOUT
@@ -101,12 +108,10 @@ class Epos2Backend(DriveBackend):
             if encoder != axis.units.encoder_cpt:
                 raise HardwareError(f"{self._where(j)}: the drive's encoder has {encoder} counts per turn "
                                     f"(0x2210:1), the hardware file says encoder_cpt = {axis.units.encoder_cpt}")
-            node.emcy.add_callback(lambda error, j=j: self._on_emcy(j, error))
-            network.subscribe(0x700 + axis.node_id, lambda cob, data, stamp, j=j: self._on_heartbeat(j))
-            network.subscribe(od.TPDO_STATE[2] + axis.node_id,
-                              lambda cob, data, stamp, j=j: self._on_state(j, bytes(data), stamp))
-            network.subscribe(od.TPDO_BUFFER[2] + axis.node_id,
-                              lambda cob, data, stamp, j=j: self._on_buffer(j, bytes(data)))
+            node.emcy.add_callback(partial(self._on_emcy, j))
+            network.subscribe(0x700 + axis.node_id, partial(self._on_heartbeat, j))
+            network.subscribe(od.TPDO_STATE[2] + axis.node_id, partial(self._on_state, j))
+            network.subscribe(od.TPDO_BUFFER[2] + axis.node_id, partial(self._on_buffer, j))
 
     def close(self) -> None:
         if self.network is None:
@@ -124,7 +129,7 @@ class Epos2Backend(DriveBackend):
         if self._heartbeat_task is not None:
             self._heartbeat_task.stop()
             self._heartbeat_task = None
-        self.network.disconnect()
+        self._net().disconnect()
         self.network, self.nodes = None, []
 
     # ------------------------------------------------------------ SDO and PDO helpers
@@ -159,7 +164,7 @@ class Epos2Backend(DriveBackend):
 
     def _control(self, j: int, word: int) -> None:
         """A controlword by RPDO (all axes within microseconds of each other)."""
-        self.network.send_message(od.RPDO_CONTROL[2] + self.axes[j].node_id, struct.pack("<H", word))
+        self._net().send_message(od.RPDO_CONTROL[2] + self.axes[j].node_id, struct.pack("<H", word))
 
     # ------------------------------------------------------------ feedback
     def _on_emcy(self, j: int, error) -> None:
@@ -168,19 +173,19 @@ class Epos2Backend(DriveBackend):
             self._emcy[j] = text
             self._faults.append((j, text))
 
-    def _on_heartbeat(self, j: int) -> None:
+    def _on_heartbeat(self, j: int, cob_id: int, data: bytearray, stamp: float) -> None:
         self._heartbeats[j] = time.monotonic()
 
-    def _on_state(self, j: int, data: bytes, stamp: float) -> None:
-        statusword, counts = struct.unpack("<Hi", data[:6])
+    def _on_state(self, j: int, cob_id: int, data: bytearray, stamp: float) -> None:
+        statusword, counts = struct.unpack("<Hi", bytes(data[:6]))
         self._statusword[j], self._counts[j] = statusword, counts
         if statusword & od.FAULT_BIT and self._run_start is not None:
             self._faults.append((j, self._emcy.get(j, f"fault (statusword 0x{statusword:04X})")))
         if j == len(self.axes) - 1 and self._run_start is not None:  # a row per round of feedback
             self._rows.append((stamp - self._run_start, self._measured()))
 
-    def _on_buffer(self, j: int, data: bytes) -> None:
-        status = struct.unpack("<H", data[:2])[0]
+    def _on_buffer(self, j: int, cob_id: int, data: bytearray, stamp: float) -> None:
+        status = struct.unpack("<H", bytes(data[:2]))[0]
         if status & od.UNDERFLOW_ERROR:
             self._faults.append((j, "interpolation buffer underflow (0x20C4:1)"))
         elif status & od.OVERFLOW_ERROR:
@@ -252,8 +257,8 @@ class Epos2Backend(DriveBackend):
             self._map(j, od.TPDO_BUFFER, transmit=True)
             self._write(j, od.CONSUMER_HEARTBEAT, 1, (hardware.host_node_id << 16) | hardware.heartbeat_timeout_ms)
             self._write(j, od.PRODUCER_HEARTBEAT, 0, hardware.heartbeat_ms)
-        self._heartbeat_task = self.network.send_periodic(0x700 + hardware.host_node_id, [0x05],
-                                                          hardware.heartbeat_ms / 1e3)
+        self._heartbeat_task = self._net().send_periodic(0x700 + hardware.host_node_id, bytes([0x05]),
+                                                         hardware.heartbeat_ms / 1e3)
         for node in self.nodes:
             node.nmt.state = "OPERATIONAL"
 
@@ -317,7 +322,7 @@ class Epos2Backend(DriveBackend):
             self._write(j, od.IPM_DATA_CONFIGURATION, 6, 1)  # clear the FIFO
         record_cob = [od.RPDO_RECORD[2] + axis.node_id for axis in self.axes]
         feeder = RecordFeeder(records, times_ms, self.hardware.buffer_target,
-                              lambda j, record: self.network.send_message(record_cob[j], record))
+                              lambda j, record: self._net().send_message(record_cob[j], record))
         feeder.preload()
         self._rows.clear()
         self._run_start = time.time()

@@ -7,6 +7,7 @@ motor, ``_ms`` milliseconds, ``_m`` metres. See ``redres/robots/3prrr/hardware.t
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -89,7 +90,7 @@ def bundled_hardware(robot_name: str) -> Path | None:
     return path if path.is_file() else None
 
 
-def load_hardware(path: str | Path, robot) -> HardwareConfig:
+def load_hardware(path: str | os.PathLike, robot) -> HardwareConfig:
     """Read and check a hardware file for ``robot``.
 
     Args:
@@ -169,7 +170,7 @@ def _table(path: Path, where: str, table, keys: dict[str, type], optional: set[s
         if not isinstance(value, kind) or isinstance(value, bool):
             raise ConfigError(f"{path}: {where}: {key} must be {'a number' if kind is float else kind.__name__}, "
                               f"got {value!r}")
-        if kind is float and not math.isfinite(value):
+        if isinstance(value, float) and not math.isfinite(value):
             raise ConfigError(f"{path}: {where}: {key} must be finite, got {value}")
         values[key] = value
     return values

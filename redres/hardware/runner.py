@@ -90,7 +90,7 @@ def run_plan(plan, robot, backend: str = "sim", hardware: str | os.PathLike | No
 
     try:
         with ExitStack() as stack:
-            if simulated_drives is not False:
+            if simulated_drives is not False and config is not None:  # (epos2 has a hardware file)
                 simulation = simulated_drives
                 if simulation is True:
                     channel = f"redres-{os.getpid()}-{next(_CHANNELS)}"

@@ -22,6 +22,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from functools import partial
 
 import can
 import canopen
@@ -62,6 +63,7 @@ class SimulatedDrive:
     """
 
     node: canopen.LocalNode
+    node_id: int
     encoder_cpt: int
     position: float = 0.0  # demand [qc]
     actual: float = 0.0  # [qc]
@@ -131,7 +133,7 @@ class SimulatedDrives:
         """Runs of the drives so far."""
         for j, axis in enumerate(hardware.axes):
             node = canopen.LocalNode(axis.node_id, str(od.EDS))
-            drive = SimulatedDrive(node=node, encoder_cpt=axis.units.encoder_cpt)
+            drive = SimulatedDrive(node=node, node_id=axis.node_id, encoder_cpt=axis.units.encoder_cpt)
             node.set_data(od.SENSOR, 1, struct.pack("<I", axis.units.encoder_cpt))
             if start is not None:
                 drive.position = drive.actual = float(axis.units.counts(start[j]))
@@ -183,13 +185,11 @@ class SimulatedDrives:
         node.add_read_callback(lambda index, subindex, od: self._read(drive, index, subindex))
         node.add_write_callback(lambda index, subindex, od, data: self._write(drive, index, subindex, data))
         for communication, _, base, _ in (od.RPDO_RECORD, od.RPDO_CONTROL):
-            self.network.subscribe(base + node.id, lambda cob, data, stamp, d=drive, c=communication:
-                                   self._rpdo(d, c, bytes(data), stamp))
-        self.network.subscribe(0x700 + self.hardware.host_node_id, lambda cob, data, stamp:
-                               self._host_heartbeat())
+            self.network.subscribe(base + drive.node_id, partial(self._rpdo, drive, communication))
+        self.network.subscribe(0x700 + self.hardware.host_node_id, self._host_heartbeat)
         node.nmt.state = "PRE-OPERATIONAL"
 
-    def _host_heartbeat(self) -> None:
+    def _host_heartbeat(self, cob_id: int, data: bytearray, stamp: float) -> None:
         now = time.monotonic()
         for drive in self.drives.values():
             drive.last_host_heartbeat = now
@@ -229,8 +229,8 @@ class SimulatedDrives:
             elif index == od.TARGET_POSITION:
                 drive.moved.append(("target", struct.unpack("<i", data)[0]))
 
-    def _rpdo(self, drive: SimulatedDrive, communication: int, data: bytes, stamp: float) -> None:
-        node = drive.node
+    def _rpdo(self, drive: SimulatedDrive, communication: int, cob_id: int, frame: bytearray, stamp: float) -> None:
+        node, data = drive.node, bytes(frame)
         if node.nmt.state != "OPERATIONAL" or self._cob_id(drive, communication) & 0x80000000:
             return
         mapping = communication + 0x200
@@ -262,8 +262,10 @@ class SimulatedDrives:
                 index, subindex, bits = self._mapped(drive, mapping, k)
                 raw = drive.node.get_data(index, subindex)
                 payload += raw[:bits // 8]
-            self.network.bus.send(can.Message(arbitration_id=cob_id & 0x7FF, data=payload, is_extended_id=False,
-                                              timestamp=wall))
+            bus = self.network.bus
+            assert bus is not None  # connected while the drives run
+            bus.send(can.Message(arbitration_id=cob_id & 0x7FF, data=payload, is_extended_id=False,
+                                 timestamp=wall))
 
     # ------------------------------------------------------------ the drive
     def _controlword(self, drive: SimulatedDrive, word: int, stamp: float | None) -> None:
