@@ -11,6 +11,7 @@ nav:
   - Home: index.md
   - User guide:
       - Describing a robot: guide/robots.md
+      - Idle freedoms: idle-freedoms.md
       - Tasks and configs: guide/tasks-and-configs.md
       - Plans: guide/plans.md
       - Command line: guide/cli.md

@@ -6,8 +6,8 @@ cut frames' positions (residual) and LWA Jacobians; the task rows are frame 0's 
 z as atan2(R[1, 0], R[0, 0]), its error wrapped to [-pi, pi)). :func:`systems` builds them from
 frame states at many configurations; :func:`newton` iterates the inverse kinematics of a tree of
 natively supported joints without returning to Python between iterations, by the rules of
-:meth:`~redres.model.robot_model.RobotModel._newton` (whose constants it is passed), which runs
-every other case in numpy. Built with the package (Cython).
+:func:`~redres.model.newton.solve` (whose :class:`~redres.model.newton.NewtonRules` it is passed),
+which runs every other case in numpy. Built with the package (Cython).
 """
 
 import numpy as np
