@@ -337,18 +337,20 @@ def test_dependent_velocity_chain_keeps_the_interior_point_plan() -> None:
     assert default.method == "banded" and "interior point" in default.fallback
 
 
-@pytest.mark.parametrize("limits,method", [(Limits(jerk=30.0), "ddp"),
-                                           (Limits(jerk=30.0, velocity=0.2), "qp")])
-def test_smooth_falls_back_when_the_banded_solve_fails(monkeypatch: pytest.MonkeyPatch,
-                                                        limits: Limits, method: str) -> None:
+def test_smooth_falls_back_when_the_banded_solve_fails(monkeypatch: pytest.MonkeyPatch) -> None:
     def failing(problem: SmoothingProblem) -> None:
         raise QPSubproblemFailed("actuator 0: banded QP interior point did not converge")
 
+    def refused(problem: SmoothingProblem) -> None:
+        raise AssertionError("the proxsuite whole-horizon QP was called")
+
     monkeypatch.setattr(smooth_module, "solve_banded_qp", failing)
-    res = smooth(reference(60), DT, limits=limits)
-    assert res.method == method and res.fallback.startswith("banded solve failed")
-    with pytest.raises(QPSubproblemFailed):
-        smooth(reference(60), DT, limits=limits, method="banded")
+    monkeypatch.setattr(smooth_module, "solve_horizon_qp", refused)
+    res = smooth(reference(60), DT, limits=Limits(jerk=30.0))  # no state limit: the DDP, linear in n
+    assert res.method == "ddp" and res.fallback.startswith("banded solve failed")
+    for limits, method in ((Limits(jerk=30.0), "banded"), (Limits(jerk=30.0, velocity=0.2), "ddp")):
+        with pytest.raises(QPSubproblemFailed, match="actuator 0: banded QP"):
+            smooth(reference(60), DT, limits=limits, method=method)
 
 
 def test_smooth_keeps_the_banded_plan_when_the_ddp_plan_is_unusable(

@@ -61,10 +61,12 @@ def smooth(reference: object, dt: float, weights: Weights | Mapping[str, object]
     called the same way also returns the stage feedback gains). The DDP does not hold
     velocity or position limits: where one is active at the optimum, or the DDP plan
     breaks one (or does not converge), the certified banded plan is kept (``fallback``
-    says so). Should the banded solve fail, the DDP starts from its own coarse-to-fine
-    guess (without velocity or position limits) or the proxsuite QP is solved.
-    ``method="qp"`` solves the whole-horizon QP with proxsuite (slow: ~1 min at n = 1000
-    with active limits; the independent cross-check).
+    says so). Should the banded solve fail (it has not on any case tried: its full-state
+    form is well conditioned at any dt), the DDP starts from its own coarse-to-fine guess
+    where no velocity or position limit is finite, and the failure is raised otherwise: every
+    path of ``"ddp"`` and ``"banded"`` takes time linear in n. ``method="qp"`` solves the
+    whole-horizon QP with proxsuite (slow: ~1 min at n = 1000 with active limits, tens of
+    seconds at n = 300 with dt = 0.25 ms; the independent cross-check).
 
     Args:
         reference: zeta_r [m], shape (n+1, Nr), sampled every dt.
@@ -87,8 +89,9 @@ def smooth(reference: object, dt: float, weights: Weights | Mapping[str, object]
             acceleration and velocity limits > 0, inf or None for none; position lower <
             upper); the message names the field.
         NotWithinLimits: A limit cannot hold (the message names the actuator and the time).
-        QPSubproblemFailed: The banded solve ("banded") or the proxsuite QP failed (the
-            message names the actuator and the iteration or stage).
+        QPSubproblemFailed: The banded solve failed ("banded", or "ddp" with a velocity or
+            position limit), or the proxsuite QP did ("qp"); the message names the actuator
+            and the iteration or stage.
     """
     if method not in METHODS:
         raise InputError(f"method must be one of {METHODS}, got {method!r}")
@@ -111,20 +114,18 @@ _Plan = tuple[Matrix, int, str, bool, str]  # jerk, iterations, method, converge
 def _plan(problem: SmoothingProblem, method: str) -> _Plan:
     """Run the asked method with its fallbacks (see :func:`smooth`)."""
     if method == "qp":
-        return _proxsuite(problem, "")
+        qp = solve_horizon_qp(problem)
+        return qp.jerk, qp.iterations, "qp", True, ""
     try:
         banded = solve_banded_qp(problem)
     except QPSubproblemFailed as err:
-        if method == "banded":
-            raise
-        if problem.has_state_limits:
-            return _proxsuite(problem, f"banded solve failed ({err}); solved the proxsuite "
-                                       "whole-horizon QP")
+        if method == "banded" or problem.has_state_limits:
+            raise  # no fallback of linear time holds velocity or position limits
         sol = solve_ddp(problem)
         return (sol.jerk, sol.iterations, "ddp", sol.converged,
                 f"banded solve failed ({err}); DDP from its coarse-to-fine start")
     kept = (banded.jerk, banded.iterations + banded.polish_solves, "banded", True)
-    unpolished = (f"; the exact polish failed ({banded.unpolished}): the interior point's plan, optimal "
+    unpolished = (f"; the exact polish failed ({banded.unpolished}): the full-state interior point's plan, optimal "
                   "to 1e-9" if banded.unpolished else "")
     if method == "banded":
         return *kept, unpolished.lstrip("; ")
@@ -142,8 +143,3 @@ def _plan(problem: SmoothingProblem, method: str) -> _Plan:
             return *kept, f"DDP plan broke a limit ({err}); kept the banded whole-horizon plan"
     return sol.jerk, sol.iterations, "ddp", sol.converged, ""
 
-
-def _proxsuite(problem: SmoothingProblem, fallback: str) -> _Plan:
-    """The plan of the proxsuite whole-horizon QP."""
-    qp = solve_horizon_qp(problem)
-    return qp.jerk, qp.iterations, "qp", True, fallback
