@@ -14,6 +14,7 @@ from lxml import etree
 
 import redres
 from redres import viewer
+from redres.exceptions import DescriptionError
 from redres.model.loading import robots_directory
 from redres.viewer.sliders import Sliders
 
@@ -245,3 +246,31 @@ def test_sliders_move_the_closed_mechanism(prrr, server):
     assert not sliders.apply({"task x": 5.0})  # out of reach: stays, says so
     assert np.array_equal(sliders.q, before)
     assert [c for c in recorder.of_type("set_control") if c["name"] == "status"][-1]["value"].startswith("not reached")
+
+
+_TETRAHEDRON = "solid t\n" + "".join(
+    "facet normal 0 0 0\nouter loop\n" + "".join(f"vertex {v}\n" for v in face) + "endloop\nendfacet\n"
+    for face in [("0 0 0", "0.1 0 0", "0 0.02 0"), ("0 0 0", "0.1 0 0", "0 0 0.01"), ("0 0 0", "0 0.02 0", "0 0 0.01"),
+                 ("0.1 0 0", "0 0.02 0", "0 0 0.01")]) + "endsolid t\n"
+
+
+def test_a_users_robot_with_a_mesh(tmp_path, server):
+    folder = tmp_path / "meshy"
+    shutil.copytree(robots_directory() / "five_bar", folder)
+    (folder / "meshes").mkdir()
+    mesh = folder / "meshes" / "bar.stl"
+    mesh.write_text(_TETRAHEDRON)
+    urdf = folder / "five_bar.urdf"
+    box = '<geometry><box size="0.17 0.02 0.01"/></geometry>'
+    assert box in urdf.read_text()
+    urdf.write_text(urdf.read_text().replace(box, '<geometry><mesh filename="package://meshy/meshes/bar.stl"/>'
+                                                  '</geometry>', 1))
+    robot = redres.load(folder)
+    recorder = Recorder(server.visualizer)
+    scene = viewer.RobotScene(robot, server.visualizer)
+    sent = {c["path"]: c["object"]["geometries"][0] for c in recorder.of_type("set_object")}
+    drawn = sent["/meshcat/" + scene.visual_path("link1_0")]
+    assert drawn["format"] == "stl" and drawn["data"].data == mesh.read_bytes()
+    mesh.unlink()
+    with pytest.raises(DescriptionError, match=r"five_bar.urdf.*meshes/bar.stl"):
+        viewer.RobotScene(robot, server.visualizer)
