@@ -6,6 +6,8 @@ import platform
 import subprocess
 import sys
 
+import pytest
+
 PROBE = """
 import resource, sys
 import numpy as np
@@ -28,6 +30,7 @@ def _probe(mode: str) -> tuple[bool, int]:
     return kept == "True", int(faults)
 
 
+@pytest.mark.slow
 def test_freed_memory_is_reused_without_page_faults() -> None:
     kept, faults = _probe("keep")
     _, default_faults = _probe("default")

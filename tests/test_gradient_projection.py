@@ -239,6 +239,7 @@ def prrr_2rrr():
     return robot, build_cost(robot, PAPER_WEIGHTS)
 
 
+@pytest.mark.slow
 def test_march_follows_the_flow_where_a_coarse_grid_took_a_spurious_root(prrr_2rrr):
     """A coarse grid's BDF steps can land on a spurious root (a step's implicit equation has several
     where H is not concave); marched from that solution, the task's grid stayed on it (0.036 m off the
@@ -256,6 +257,7 @@ def test_march_follows_the_flow_where_a_coarse_grid_took_a_spurious_root(prrr_2r
     assert reference.error < 1e-5
 
 
+@pytest.mark.slow
 def test_a_step_across_which_the_flow_jumps_is_taken_as_a_proximal_step(prrr_2rrr):
     """Where a local maximum of H vanishes, the carriage's flow jumps 0.06 m to the next maximum, by the
     stroke barrier, in well under the task's 2 ms. No Newton iteration from the step before finds that
@@ -311,6 +313,7 @@ def test_a_flow_that_reaches_a_ridge_of_h1_fails_naming_it():
     assert gap(robot.redundant(robot.q_home)) > 0.01 and cost.kink(away) == ""
 
 
+@pytest.mark.slow
 def test_a_refined_grid_far_off_at_a_one_sample_step_is_marched():
     """A refined grid can end on a spurious root at a step it cannot split (here the task's last
     sample, 0.35 m off the flow, its estimate 7e-2, found by a random search against Radau).

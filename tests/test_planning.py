@@ -259,6 +259,7 @@ def test_config_imports_a_module_that_registers_a_cost(tmp_path, monkeypatch):
         load_config(path)
 
 
+@pytest.mark.slow
 def test_command_line_compare_writes_table_and_plots(tmp_path):
     task = os.path.join(os.path.dirname(__file__), "data", "short_task.toml")
     result = subprocess.run([sys.executable, "-m", "redres.cli", "compare", "3prrr", "--task", task,

@@ -231,7 +231,8 @@ BANDED_CASES = {  # weights, limits, the family that must be active at the optim
 }
 
 
-@pytest.mark.parametrize("case", list(BANDED_CASES))
+@pytest.mark.parametrize("case", [pytest.param(case, marks=pytest.mark.slow) if case == "all-soft" else case
+                                  for case in BANDED_CASES])  # all-soft: proxsuite takes ~8 s
 def test_banded_matches_proxsuite_qp(case: str) -> None:
     weights, limits, family = BANDED_CASES[case]
     problem = SmoothingProblem.build(reference(150), DT, weights, limits)
@@ -322,6 +323,7 @@ def test_banded_failures_name_the_actuator_and_the_iteration() -> None:
     assert 0.0 <= unpolished.cost - polished.cost <= 1e-6 * polished.cost  # the interior point's plan
 
 
+@pytest.mark.slow
 def test_dependent_velocity_chain_keeps_the_interior_point_plan() -> None:
     """From rest to the velocity limit by a bang-bang of round numbers (30 m/s^3 for 25 steps
     of 4 ms each way gives 0.3 m/s exactly): the exact polish's KKT matrix is singular."""

@@ -112,6 +112,7 @@ def _check_plan(robot, result, task):
     assert np.all(det / det[0] > 0)  # the redundant hexapod avoids the 6-UPS's type-II singularity
 
 
+@pytest.mark.slow
 def test_plan_a_spatial_pose_task(robots):
     """The default turn task at 10 ms: legs, U angles, loops (1e-9) against the closed forms, every
     actuator within its limits, det A of one sign along the plan."""

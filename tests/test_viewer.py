@@ -194,6 +194,7 @@ def _listening_addresses(port: int) -> set[str]:
     return found
 
 
+@pytest.mark.slow
 def test_server_on_localhost_only_and_closed_after():
     with viewer.ViewerServer() as started:
         ports = [int(started.web_url.split(":")[2].split("/")[0]), int(started.zmq_url.rsplit(":", 1)[1])]
