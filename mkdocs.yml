@@ -22,7 +22,7 @@ nav:
   - Spatial robots and task coordinates: spatial.md
   - Benchmarks: benchmarks.md
   - Adding a robot: adding-a-robot.md
-  - Spatial robots: spatial.md
+  - Redundant serial arms: arms.md
   - Dependencies: dependencies.md
   - API reference: api.md
 markdown_extensions:

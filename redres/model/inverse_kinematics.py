@@ -147,10 +147,14 @@ def solve_path(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray, q_st
 
 
 def open_loop(robot: RobotModel, q: np.ndarray, pose: np.ndarray) -> str:
-    """Minimise the closure error by damped least squares, the pose held; say which loop stays open."""
+    """Minimise the closure error by damped least squares, the pose held; say which loop stays open.
+
+    A robot without loops (a serial arm) can only miss the pose itself: then say by how much.
+    """
     data, unknown_v = robot.data, robot.layout.unknown_v
     weights = np.ones(len(robot.rows) + len(robot.task_coordinates))
-    weights[len(robot.rows):] = 1e4  # hold the pose: the gap shows in the loops
+    if robot.loops:
+        weights[len(robot.rows):] = 1e4  # hold the pose: the gap shows in the loops
     damping, step = 1e-3, np.zeros(robot.model.nv)
 
     def system(at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -169,6 +173,9 @@ def open_loop(robot: RobotModel, q: np.ndarray, pose: np.ndarray) -> str:
             damping *= 5.0
         if np.abs(step).max() < 1e-12:
             break
+    if not robot.loops:
+        return (f"the task frame stays {np.linalg.norm(residual):.4g} (m, rad) off the pose at best: "
+                "out of reach, or beyond a singularity of the arm")
     return f"loop {worst_loop(data, q).replace('open by', 'stays open by at least')} m"
 
 

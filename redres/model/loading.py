@@ -7,11 +7,12 @@ from importlib import resources
 from pathlib import Path
 
 from ..exceptions import DescriptionError
+from .arm_sidecar import ARM_SIDECAR, read_arm_sidecar
 from .description import read_description
 from .robot_model import RobotModel
 from .variants import match_variant
 
-_ROBOT_SUFFIXES = (".urdf.xacro", ".xacro", ".urdf")
+_ROBOT_SUFFIXES = (ARM_SIDECAR, ".urdf.xacro", ".xacro", ".urdf")
 
 
 def robots_directory() -> Path:
@@ -82,6 +83,10 @@ def load(name_or_path: str | os.PathLike, **xacro_args: str) -> RobotModel:
         >>> robot = redres.load("3prrr", variant="2PRRR+RRR")
     """
     path = resolve(name_or_path)
+    if path.name == ARM_SIDECAR:
+        if xacro_args:
+            raise DescriptionError(f"xacro arguments {sorted(xacro_args)} given for a serial arm", file=str(path))
+        return RobotModel(read_arm_sidecar(path))
     variant = match_variant(path, xacro_args.pop("variant", None))
     if variant is not None:
         xacro_args["variant"] = variant
