@@ -17,15 +17,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
-import scipy.sparse
-from scipy.sparse.csgraph import connected_components, maximum_bipartite_matching
 
 from ..exceptions import ClosureNotSatisfied, DescriptionError, FrameNotFound, JointNotFound, MobilityMismatch
 from . import newton
 from .closure import LoopConstraint
 from .description import RobotDescription
 from .kinematics_data import KinematicsData
+from .structure import maximum_matching, null_space, pivoted_columns, strong_components
 from .task_coordinates import COORDINATES, TaskCoordinates
 
 _RANK_SAMPLES = 4
@@ -331,7 +329,7 @@ def select_rows(data: KinematicsData, samples: list[np.ndarray], source: str) ->
     structural_rank = max(ranks)
     if structural_rank == 0:
         return np.zeros(0, dtype=int)
-    pivots = scipy.linalg.qr(full[int(np.argmax(ranks))].T, pivoting=True, mode="r")[1]
+    pivots = pivoted_columns(full[int(np.argmax(ranks))].T)
     rows = np.sort(pivots[:structural_rank])
     for k in full:
         if rank(k[rows]) < structural_rank:
@@ -363,14 +361,14 @@ def find_idle_freedoms(data: KinematicsData, joints: JointSets, q: np.ndarray, s
     equations = data.equations
     states = data.states(q[None])
     locked = np.vstack([equations.loop_terms(states)[1][0], np.eye(equations.nv)[joints.actuated_v]])
-    free = scipy.linalg.null_space(locked, rcond=1e-9)
+    free = null_space(locked, rcond=1e-9)
     if free.shape[1] and rank(equations.task_terms(states)[1][0] @ free):
         raise MobilityMismatch(
             f"the actuators {', '.join(joints.actuated_names)} do not determine the task: with them locked, "
             "the closed chain still moves the task frame", file=source)
     if not free.shape[1]:
         return []
-    held = np.sort(scipy.linalg.qr(free.T, pivoting=True, mode="r")[1][:free.shape[1]])
+    held = np.sort(pivoted_columns(free.T)[:free.shape[1]])
     motions = free @ np.linalg.inv(free[held])
     names = _velocity_joints(data.model)
     freedoms = []
@@ -400,7 +398,7 @@ def check_mobility(data: KinematicsData, joints: JointSets, task: TaskSpec, samp
             f"{dof - len(idle)} joints", file=source)
     states = data.states(samples[0][None])
     loops = equations.loop_terms(states)[1][0]
-    end_effector = rank(equations.task_terms(states)[1][0] @ scipy.linalg.null_space(loops))
+    end_effector = rank(equations.task_terms(states)[1][0] @ null_space(loops))
     if end_effector != m:
         raise MobilityMismatch(
             f"the task {' '.join(task.coordinates)} of frame {task.frame!r} has {m} "
@@ -450,21 +448,21 @@ def velocity_layout(data: KinematicsData, joints: JointSets, idle: list[IdleFree
 def find_mode_blocks(data: KinematicsData, joints: JointSets, layout: VelocityLayout,
                      samples: list[np.ndarray]) -> list[ModeBlock]:
     """The diagonal blocks of the inverse-kinematics Jacobian's block-triangular form (strongly
-    connected components of its sparsity pattern at the samples, after a maximum matching)."""
+    connected components of its sparsity pattern at the samples, after a maximum matching), in the
+    order of their first column; each block's rows and columns in increasing order, whose
+    determinant's sign is the block's working mode."""
     unknown_v = layout.unknown_v
     pattern = np.any([np.abs(data.equations.system(data.states(q[None]))[1][0][:, unknown_v]) > 1e-9
                       for q in samples], axis=0)
-    matching = maximum_bipartite_matching(scipy.sparse.csr_matrix(pattern), perm_type="column")
+    matching = maximum_matching(pattern)
     # matching[row] = column; edges column -> columns that the row matched to it touches
     row_of = np.empty(len(matching), dtype=int)
     row_of[matching] = np.arange(len(matching))
     graph = pattern[row_of].astype(int)
-    count, labels = connected_components(scipy.sparse.csr_matrix(graph), directed=True, connection="strong")
     blocks = []
-    for label in range(count):
-        columns = np.flatnonzero(labels == label)
+    for columns in strong_components(graph):
         if layout.task_columns is not None and np.isin(unknown_v[columns], layout.task_columns).all():
             continue  # task coordinates that are tree joints: a constant block, never singular
         names = tuple(joints.names[unknown_v[c]] for c in columns)
-        blocks.append(ModeBlock(rows=row_of[columns], columns=columns, joints=names))
+        blocks.append(ModeBlock(rows=np.sort(row_of[columns]), columns=columns, joints=names))
     return blocks

@@ -17,6 +17,7 @@ import numpy as np
 from lxml import etree
 
 from ..exceptions import DescriptionError
+from .xacro_cache import cached_expansion
 
 CONSTRAINT_TYPES = ("revolute", "spherical", "fixed")
 """Loop-cut types: ``revolute`` (5 rows), ``spherical`` (3 rows), ``fixed`` (6 rows)."""
@@ -321,18 +322,25 @@ def parse_urdf(text: str, source: Path | None = None, args: dict[str, str] | Non
 
 
 def expand_xacro(path: Path, args: dict[str, str]) -> str:
-    """Expand a xacro file to URDF text.
+    """Expand a xacro file to URDF text (cached on disk: :mod:`~redres.model.xacro_cache`).
 
     Raises:
         DescriptionError: The xacro processor failed (the message says why).
     """
+    return cached_expansion(path, args, _run_xacro)
+
+
+def _run_xacro(path: Path, args: dict[str, str]) -> tuple[str, list[str]]:
+    """The URDF text of a xacro file and the files that it included."""
+    import xacro
     from xacrodoc import XacroDoc
 
     try:
-        return XacroDoc.from_file(str(path), subargs={k: str(v) for k, v in args.items()}).to_urdf_string()
+        text = XacroDoc.from_file(str(path), subargs={k: str(v) for k, v in args.items()}).to_urdf_string()
     except Exception as error:  # xacro raises many kinds; all are user-file errors here
         message = str(error).strip() or type(error).__name__
         raise DescriptionError(f"xacro expansion failed: {message}", file=str(path)) from None
+    return text, list(dict.fromkeys(xacro.all_includes))
 
 
 def read_description(path: Path, **xacro_args: str) -> RobotDescription:

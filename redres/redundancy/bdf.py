@@ -8,7 +8,7 @@ with the coefficients of the interpolating polynomial's derivative (so :math:`h_
 for order 1, implicit Euler), order up to :data:`ORDER`, lower on the first steps. All equations of
 a grid are solved together by Newton's method: the Jacobian is block lower-banded,
 :math:`I - h_k G_k` on the diagonal (G: the Hessian of H in zeta) and :math:`a_{kj} I` below, one
-banded LAPACK solve per iteration; between finite-difference refreshes of the Hessians (where an
+banded LU solve per iteration (compiled); between finite-difference refreshes of the Hessians (where an
 iteration stops contracting) each step's Hessian follows the iterates by a symmetric secant
 (Powell-symmetric-Broyden) update. Each step's local error is estimated from the distance between
 the solution and the polynomial extrapolation of the steps before (Milne's device).
@@ -19,8 +19,8 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-import scipy.linalg
 
+from ..smoothing import band_kernels
 from .flow import Flow, Grid, StepFailed, moved
 
 ORDER = 4  # the largest BDF order
@@ -108,7 +108,7 @@ def _newton_matrix_solve(hessians: np.ndarray, steps: np.ndarray, coefficients: 
     """Solve the BDF Newton system (block lower-banded) for the update, (K, Nr).
 
     Row k: (I - h_k G_k) d_k + sum_{j>=1} a_kj d_{k-j} = -R_k (d of known steps: 0); one
-    banded LU solve (LAPACK dgbsv).
+    banded LU solve (:mod:`~redres.smoothing.band_kernels`, as LAPACK's dgbsv).
 
     Raises:
         numpy.linalg.LinAlgError: The matrix is singular.
@@ -121,10 +121,10 @@ def _newton_matrix_solve(hessians: np.ndarray, steps: np.ndarray, coefficients: 
     banded[diagonal_rows, columns] = (np.eye(nr) - steps[:, None, None] * hessians).reshape(-1)
     for j in range(1, min(depth, count - 1) + 1):  # a_kj I, j blocks below the diagonal
         banded[lower + upper + j * nr, : (count - j) * nr] = np.repeat(coefficients[j:, j], nr)
-    _, _, update, info = scipy.linalg.lapack.dgbsv(lower, upper, banded, -residual.reshape(-1),
-                                                   overwrite_ab=True, overwrite_b=True)
+    factors, pivots, info = band_kernels.lu_factor(banded, lower, upper)
     if info != 0:
-        raise np.linalg.LinAlgError(f"singular BDF Newton matrix (dgbsv info {info})")
+        raise np.linalg.LinAlgError(f"singular BDF Newton matrix (zero pivot at row {info})")
+    update = band_kernels.lu_solve(factors, pivots, lower, upper, -residual.reshape(-1))
     return update.reshape(count, nr)
 
 

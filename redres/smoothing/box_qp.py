@@ -12,7 +12,6 @@ from __future__ import annotations
 from typing import Protocol
 
 import numpy as np
-import proxsuite
 
 from redres._typing import Vector
 from redres.exceptions import QPSubproblemFailed
@@ -60,7 +59,10 @@ class ProxsuiteBoxQP:
     """
 
     def __init__(self, dim: int, eps_abs: float = 1e-12):
+        import proxsuite  # here: a plan that never falls back to proxsuite does not import it
+
         self._qp = proxsuite.proxqp.dense.QP(dim, 0, 0, box_constraints=True)
+        self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         self._qp.settings.eps_abs = eps_abs
         self._qp.settings.eps_rel = 0.0
         self._qp.settings.verbose = False
@@ -83,7 +85,7 @@ class ProxsuiteBoxQP:
             self._initialised = True
         self._qp.solve()
         res = self._qp.results
-        if res.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
+        if res.info.status != self._solved:
             raise QPSubproblemFailed(f"proxsuite stage box QP at stage {stage}: "
                                      f"{res.info.status}", stage=stage)
         mult = res.z[-len(h):]

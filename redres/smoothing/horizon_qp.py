@@ -15,8 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import proxsuite
-import scipy.sparse as sp
 
 from redres._typing import Matrix
 from redres.exceptions import QPSubproblemFailed
@@ -38,6 +36,8 @@ class HorizonQPSolution:
 
 def _actuator_qp(problem: SmoothingProblem, i: int):
     """Sparse data ``(H, g, A, b, C, l, u)`` of actuator i's QP."""
+    import scipy.sparse as sp  # here: a plan does not need scipy (its import costs start-up time)
+
     n, h = problem.n, problem.dt
     nz = n + 1
     iz, iv, ia, iu = 0, nz, 2 * nz, 3 * nz
@@ -106,6 +106,8 @@ def solve_horizon_qp(problem: SmoothingProblem, eps_abs: float = 1e-10,
     Raises:
         QPSubproblemFailed: proxsuite did not reach the accuracy (message names the actuator).
     """
+    import proxsuite  # here: only this cross-check and the fallback need it
+
     jerk = np.empty((problem.n, problem.nr))
     iterations = 0
     iu = 3 * (problem.n + 1)

@@ -4,7 +4,7 @@ Per actuator and stage k = 0..n the unknowns are ``[zeta_k - zeta_r(0), v_k, a_k
 lz_{k+1}, lv_{k+1}, la_{k+1}]``, the last three the multipliers of the Euler dynamics
 ``x_{k+1} = A x_k + B u_k`` (at k = n, u and the multipliers are dummies). Rows: stationarity
 of the Lagrangian in the first four, the dynamics in the last three; bandwidths 4, rows
-equilibrated (largest entry 1), LU with partial pivoting (LAPACK's ``dgbtrf``). Every row of
+equilibrated (largest entry 1), LU with partial pivoting (compiled: :mod:`~redres.smoothing.band_kernels`). Every row of
 :mod:`~redres.smoothing.qp_rows` is one unknown here (row r of family f is unknown ``3 - f``
 of stage ``r + f``), so the cost and the limits' barrier weights sit on the diagonal, each
 quantity in its own units: the system stays well conditioned whatever dt and however large
@@ -20,10 +20,10 @@ import functools
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy.linalg import lapack
 
 from redres._typing import Matrix
 from redres.exceptions import QPSubproblemFailed
+from redres.smoothing import band_kernels
 from redres.smoothing.qp_rows import RowData
 
 _KL = _KU = 4  # bandwidths
@@ -77,7 +77,7 @@ class StateKKT:
         identity rows.
 
         Returns:
-            LAPACK's ``(lu, piv)`` and the row scale (the solve's right-hand side is to be
+            The LU factors and pivots and the row scale (the solve's right-hand side is to be
             multiplied by it).
 
         Raises:
@@ -93,7 +93,7 @@ class StateKKT:
             work[_KL + _KU - o, 4 + o:4 + o + size] = coef[o + 4] * row_scale
             work[_KL + _KU - o, fixed + o + 4] = 0.0
         work[_KL + _KU, fixed + 4] = 1.0
-        lu, piv, info = lapack.dgbtrf(work[:, 4:-4], _KL, _KU, overwrite_ab=True)
+        lu, piv, info = band_kernels.lu_factor(work[:, 4:-4], _KL, _KU)
         if info != 0:
             i, rest = divmod(info - 1, (self.n + 1) * _BLOCK)
             raise QPSubproblemFailed(f"{self.names[i]}: singular full-state KKT matrix of the "
@@ -121,7 +121,7 @@ class StateKKT:
         rhs = self.rhs * row_scale
         rhs[self.always] = 0.0
         rhs[fixed] = np.where(active[on] > 0, upper[on], lower[on])
-        sol = lapack.dgbtrs(lu, _KL, _KU, rhs, piv)[0]
+        sol = band_kernels.lu_solve(lu, piv, _KL, _KU, rhs)
         window = sliding_window_view(np.pad(sol, 4), 9)[fixed]
         mult = np.zeros(active.shape)
         mult[on] = self.rhs[fixed] - (self.coef[:, fixed].T * window).sum(-1)
@@ -204,7 +204,7 @@ class StateNewton:
         rhs[kkt.rows[kkt.valid]] = -g[kkt.valid]
         rhs *= row_scale
         rhs[kkt.always] = 0.0
-        sol = lapack.dgbtrs(lu, _KL, _KU, rhs, piv)[0]
+        sol = band_kernels.lu_solve(lu, piv, _KL, _KU, rhs)
         dy = np.zeros(g.shape)
         dy[kkt.valid] = sol[kkt.rows[kkt.valid]]
         return dy
