@@ -17,7 +17,6 @@ from ._toml import read_toml
 from .exceptions import ConfigError
 
 
-
 @dataclass(frozen=True)
 class Task:
     """A sampled end-effector trajectory.
@@ -56,7 +55,9 @@ def quintic_segments(poses: np.ndarray, durations: np.ndarray, dt: float) -> tup
     Raises:
         ConfigError: If a duration is not a positive multiple of ``dt``.
     """
-    times, samples, start = [np.zeros(1)], [poses[:1]], 0.0
+    times: list[np.ndarray] = [np.zeros(1)]
+    samples: list[np.ndarray] = [poses[:1]]
+    start = 0.0
     for index, duration in enumerate(durations):
         steps = int(round(duration / dt))
         if steps < 1 or abs(steps * dt - duration) > 1e-9 * max(1.0, duration):

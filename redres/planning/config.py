@@ -34,10 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..costs import PAPER_WEIGHTS
 from .._toml import read_toml
+from ..costs import PAPER_WEIGHTS
 from ..exceptions import ConfigError
-
 
 SMOOTHING_KEYS = ("cr", "ca", "cfv", "cfa")
 LIMIT_KEYS = ("jerk", "acceleration", "velocity")

@@ -72,9 +72,9 @@ def _packing(dt: float) -> tuple[Matrix, Matrix, Matrix, Matrix]:
         w[i, 10:14] = a.T @ p @ b
         w[i, 14] = b @ p @ b
     s = np.zeros((16, 10))
-    for c, (i, j) in enumerate(zip(_IU, _JU)):
-        s[4 * i + j, c] += 1.0
-        s[4 * j + i, c] += 1.0
+    for c, (row, col) in enumerate(zip(_IU, _JU)):
+        s[4 * row + col, c] += 1.0
+        s[4 * col + row, c] += 1.0
     return w, s, a, b
 
 

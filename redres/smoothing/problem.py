@@ -324,7 +324,7 @@ class SmoothingProblem:
         return bool(np.any(np.isfinite(self.velocity)) or np.any(np.isfinite(self.position_lower))
                     or np.any(np.isfinite(self.position_upper)))
 
-    def jerk_bounds(self, acceleration: Matrix) -> tuple[Matrix, Matrix, Matrix, Matrix]:
+    def jerk_bounds(self, acceleration: Matrix) -> tuple[Matrix, Matrix, np.ndarray, np.ndarray]:
         """The box on the jerk at each stage given the accelerations.
 
         ``a(k+1) = a(k) + dt u(k)`` turns the acceleration tube into a state-dependent box.

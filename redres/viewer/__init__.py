@@ -12,7 +12,7 @@ Example:
 
 from importlib import import_module
 
-from ..exceptions import ViewerError
+from ..exceptions import ViewerError as ViewerError  # re-exported
 
 _PLACES = {
     "RobotScene": "scene", "Trajectory": "playback", "ViewerServer": "server", "animation": "playback",

@@ -18,7 +18,6 @@ from ..exceptions import ArgumentError, PlanFileError
 from ..planning.plan_file import Plan
 from .colormap import DEFAULT_SCALE
 
-
 EXAMPLES = """examples:
   redres view 3prrr
   redres view 3prrr --plan plan.npz --speed 0.5
@@ -92,12 +91,13 @@ def run(args: argparse.Namespace) -> None:
 
     with ViewerServer() as server:
         print(f"meshcat: {server.web_url}", flush=True)
-        motions = [plan for _, plan in plans] or [None]
+        motions: list[Plan | None] = [plan for _, plan in plans] or [None]
         if args.html:
             show(server, robots, motions, speed=args.speed, live=False, scale=args.scale)
             print(f"wrote {write_html(server.visualizer, args.html)}")
             return
         print("waiting for a browser to open it...", flush=True)
+        assert server.visualizer is not None  # started by the with block
         server.visualizer.wait()
         scenes = show(server, robots, motions, speed=args.speed, scale=args.scale)
         last = plans[0][1].q[-1] if plans else None

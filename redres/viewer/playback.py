@@ -37,12 +37,12 @@ class Trajectory:
     inverse_condition: np.ndarray
 
     @classmethod
-    def from_plan(cls, plan: Plan) -> "Trajectory":
+    def from_plan(cls, plan: Plan) -> Trajectory:
         """A plan's configurations and its inverse condition numbers of A."""
         return cls(np.asarray(plan.t, float), np.asarray(plan.q, float), np.asarray(plan.type2, float))
 
     @classmethod
-    def from_configurations(cls, scene: RobotScene, q: np.ndarray, dt: float) -> "Trajectory":
+    def from_configurations(cls, scene: RobotScene, q: np.ndarray, dt: float) -> Trajectory:
         """Configurations (n, nq) ``dt`` [s] apart; 1/cond(A) computed by the scene's robot."""
         q = np.atleast_2d(np.asarray(q, float))
         indicators = scene.robot.singularity_indicators(q)["type2"]

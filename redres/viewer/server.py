@@ -44,7 +44,7 @@ class ViewerServer:
         self.visualizer: meshcat.Visualizer | None = None
         self.web_url = self.zmq_url = ""
 
-    def start(self) -> "ViewerServer":
+    def start(self) -> ViewerServer:
         """Start the server and connect to it.
 
         Raises:
@@ -64,14 +64,16 @@ class ViewerServer:
         return self
 
     def _read_url(self, prefix: str) -> str:
+        process = self._process
+        assert process is not None and process.stdout is not None and process.stderr is not None  # started
         deadline = time.monotonic() + START_TIMEOUT
         while time.monotonic() < deadline:
-            line = self._process.stdout.readline().decode("utf-8", "replace").strip()
+            line = process.stdout.readline().decode("utf-8", "replace").strip()
             if line.startswith(prefix):
                 return line[len(prefix):]
-            if not line and self._process.poll() is not None:
-                error = self._process.stderr.read().decode("utf-8", "replace").strip().splitlines()
-                raise ViewerError(f"the meshcat server exited with status {self._process.returncode}"
+            if not line and process.poll() is not None:
+                error = process.stderr.read().decode("utf-8", "replace").strip().splitlines()
+                raise ViewerError(f"the meshcat server exited with status {process.returncode}"
                                   + (f": {error[-1]}" if error else ""))
         raise ViewerError(f"the meshcat server printed no {prefix.rstrip('=')} within {START_TIMEOUT:g} s")
 
@@ -84,20 +86,26 @@ class ViewerServer:
             self._process.kill()
             self._process.wait()
             for stream in (self._process.stdout, self._process.stderr):
-                stream.close()
+                if stream is not None:
+                    stream.close()
             self._process = None
+
+    def _started(self):
+        if self.visualizer is None:
+            raise ViewerError("the viewer server is not started (use it in a 'with' block or call start())")
+        return self.visualizer
 
     def send(self, kind: str, name: str, **fields) -> None:
         """Send a viewer command by its JavaScript name (e.g. ``set_control``) and fields."""
-        self.visualizer.window.send(_Command(kind, name, **fields))
+        self._started().window.send(_Command(kind, name, **fields))
 
     def control_events(self) -> dict[str, float]:
         """The sliders moved in a browser since the last call: name -> value."""
-        socket = self.visualizer.window.zmq_socket
+        socket = self._started().window.zmq_socket
         socket.send(b"control_events")
         return json.loads(socket.recv().decode("utf-8"))
 
-    def __enter__(self) -> "ViewerServer":
+    def __enter__(self) -> ViewerServer:
         return self.start()
 
     def __exit__(self, *exc) -> None:

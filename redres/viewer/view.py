@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -79,9 +80,10 @@ def show(server: ViewerServer, robots: RobotModel | Sequence[RobotModel], motion
         PlanFileError: A plan is of another robot than the one it is shown on.
     """
     if isinstance(robots, RobotModel):
-        robots, motions = [robots], [motions]
+        robots, motions = [robots], [cast(Motion, motions)]
     elif motions is None:
         motions = [None] * len(robots)
+    motions = cast(Sequence[Motion], motions)
     scenes = side_by_side(robots, server.visualizer, scale=scale)
     moving = []
     for scene, motion in zip(scenes, motions):
@@ -93,5 +95,6 @@ def show(server: ViewerServer, robots: RobotModel | Sequence[RobotModel], motion
         moving_scenes, trajectories = [m[0] for m in moving], [m[1] for m in moving]
         if live:
             play(moving_scenes, trajectories, speed)
+        assert server.visualizer is not None  # a started server
         server.visualizer.set_animation(animation(moving_scenes, trajectories, speed), play=True)
     return scenes
