@@ -16,6 +16,7 @@ nav:
       - Plans: guide/plans.md
       - Command line: guide/cli.md
       - Running on drives: hardware.md
+      - The 3-D viewer: viewer.md
       - Smoothing: smoothing.md
   - File formats: formats.md
   - Methods and units: methods.md
