@@ -1,12 +1,27 @@
 """redres: redundancy resolution of kinematically redundant robots, parallel manipulators first."""
 
+from __future__ import annotations
+
+import importlib
+
 __version__ = "0.1.0"
 
-from .exceptions import RedresError  # noqa: E402
-from .model import RobotModel, bundled_robots, load  # noqa: E402
-from .planning import Plan, plan  # noqa: E402
-from .smoothing import smooth  # noqa: E402
-from .tasks import Task, load_task  # noqa: E402
+_EXPORTS = {"Plan": ".planning", "RedresError": ".exceptions", "RobotModel": ".model", "Task": ".tasks",
+            "bundled_robots": ".model", "load": ".model", "load_task": ".tasks", "plan": ".planning",
+            "smooth": ".smoothing"}
+"""Public names and the module each comes from: imported on first use, so that ``redres``'s
+console entry point can install its Ctrl-C handling before Pinocchio and numba load."""
 
-__all__ = ["Plan", "RedresError", "RobotModel", "Task", "__version__", "bundled_robots", "load", "load_task",
-           "plan", "smooth"]
+__all__ = sorted(["__version__", *_EXPORTS])
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'redres' has no attribute {name!r}")
+    value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -45,7 +46,9 @@ class ProgressBar:
 def _load(args: argparse.Namespace):
     from .model import load
 
-    return load(args.robot, **({"variant": args.variant} if args.variant else {}))
+    coordinates = args.task_coordinates.replace(",", " ").split() if args.task_coordinates else None
+    return load(args.robot, trust_xacro=args.trust_xacro, task_frame=args.task_frame, task_coordinates=coordinates,
+                **({"variant": args.variant} if args.variant else {}))
 
 
 def _check_robot(args: argparse.Namespace) -> None:
@@ -273,6 +276,10 @@ def _add_robot_arguments(command: argparse.ArgumentParser, variants: str) -> Non
     command.add_argument("robot", help=f"a bundled robot ({', '.join(bundled_robots()) or 'none found'}), "
                                        "or a URDF/xacro file or its folder")
     command.add_argument("--variant", help=variants)
+    command.add_argument("--trust-xacro", action="store_true",
+                         help="expand a xacro file that is not bundled (it runs Python: see docs/security.md)")
+    command.add_argument("--task-frame", help="task frame, where the description names none")
+    command.add_argument("--task-coordinates", help="its task coordinates, e.g. 'x y rz'")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -281,11 +288,14 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"redres {__version__}",
                         help="print the version and exit")
+    parser.add_argument("--debug", action="store_true", help="on an unexpected error, print its traceback")
+    debug = argparse.ArgumentParser(add_help=False)  # --debug after the command too
+    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def command(name: str, summary: str) -> argparse.ArgumentParser:
         return commands.add_parser(name, help=summary, description=summary, epilog=_EXAMPLES.get(name),
-                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+                                   formatter_class=argparse.RawDescriptionHelpFormatter, parents=[debug])
 
     variants = _variants_help()
     inspect = command("inspect", "show a robot's joints, loops, mobility and limits")
@@ -319,17 +329,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(error: BaseException) -> str:
+    return " ".join(str(error).split())
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; return the exit status."""
+    """Run the command line; return the exit status.
+
+    2: bad input (a :class:`RedresError`, one line); 130: interrupted (Ctrl-C); 1: the machine
+    (a file system error, out of memory) or an unexpected error, one line with its type and a
+    hint to run with ``--debug``, which prints the traceback instead. A closed pipe (``| head``)
+    ends quietly.
+    """
     args = build_parser().parse_args(argv)
     try:
         args.run(args)
+        sys.stdout.flush()
     except RedresError as error:
-        print(f"redres: error: {error}", file=sys.stderr)
+        if args.debug:
+            raise
+        print(f"redres: error: {_one_line(error)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("redres: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away: nothing more to say, to anyone
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except Exception as error:  # noqa: BLE001: the last line of defence of the command line
+        if args.debug:
+            raise
+        kind = "out of memory" if isinstance(error, MemoryError) else f"unexpected {type(error).__name__}"
+        print(f"redres: error: {kind}: {_one_line(error) or '(no message)'} (run with --debug for the trace)",
+              file=sys.stderr)
+        return 1
     return 0
 
 

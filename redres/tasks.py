@@ -8,14 +8,16 @@ task coordinates, uniform time step).
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ._toml import read_toml
+from ._toml import read_text, read_toml
 from .exceptions import ConfigError
-
+from .formats import CSV_TASK_TIME_COLUMN, TASK_TOML_KEYS, first_unknown, unknown_key_message
+from .validate import MAX_SAMPLES, number
 
 @dataclass(frozen=True)
 class Task:
@@ -76,14 +78,23 @@ def _field(data: dict, key: str, source: str):
     return data[key]
 
 
-def _positive(value, key: str, source: str) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{source}: field {key!r} must be a number, got {value!r}") from None
-    if not np.isfinite(value) or value <= 0:
-        raise ConfigError(f"{source}: field {key!r} must be finite and > 0, got {value}")
+def _number_list(value, key: str, source: str) -> list:
+    if not isinstance(value, list):
+        raise ConfigError(f"{source}: {key}: expected a list, found {type(value).__name__} {value!r:.60}")
     return value
+
+
+def _poses(value, coordinates: tuple[str, ...], source: str) -> np.ndarray:
+    rows = _number_list(value, "poses", source)
+    if len(rows) < 2:
+        raise ConfigError(f"{source}: poses: expected at least 2 poses, found {len(rows)}")
+    for index, row in enumerate(rows):
+        if not isinstance(row, list) or len(row) != len(coordinates):
+            raise ConfigError(f"{source}: poses[{index}]: expected a list of {len(coordinates)} numbers "
+                              f"({', '.join(coordinates)}), found {row!r:.60}")
+        for column, entry in enumerate(row):
+            number(entry, f"{source}: poses[{index}][{column}] ({coordinates[column]})", ConfigError)
+    return np.array(rows, dtype=float)
 
 
 def task_from_toml(path: str | Path, dt: float | None = None) -> Task:
@@ -94,59 +105,76 @@ def task_from_toml(path: str | Path, dt: float | None = None) -> Task:
         dt: Override of the file's time step [s].
 
     Raises:
-        ConfigError: A missing or malformed field, naming the file and the field.
+        ConfigError: A missing, unknown or malformed field, naming the file and the field; a
+            task of more than :data:`~redres.validate.MAX_SAMPLES` samples.
     """
     source = str(path)
     data = read_toml(path, "task")
-    coordinates = tuple(str(c) for c in _field(data, "coordinates", source))
-    step = _positive(dt if dt is not None else _field(data, "dt", source), "dt", source)
+    unknown = first_unknown(data, TASK_TOML_KEYS)
+    if unknown is not None:
+        raise ConfigError(f"{source}: {unknown_key_message(unknown, TASK_TOML_KEYS)}")
+    names = _number_list(_field(data, "coordinates", source), "coordinates", source)
+    if not names or not all(isinstance(c, str) and c for c in names) or len(set(names)) != len(names):
+        raise ConfigError(f"{source}: coordinates: expected a list of distinct names such as [\"x\", \"y\", "
+                          f"\"rz\"], found {names!r:.60}")
+    coordinates = tuple(names)
+    if dt is None:
+        step = number(_field(data, "dt", source), f"{source}: dt", ConfigError, positive=True)
+    else:
+        step = number(dt, "dt", ConfigError, positive=True)
     profile = data.get("profile", "quintic")
     if profile != "quintic":
-        raise ConfigError(f"{source}: profile {profile!r} is not supported (use 'quintic')")
+        raise ConfigError(f"{source}: profile: {profile!r} is not supported (use 'quintic')")
+    name = data.get("name", Path(path).stem)
+    if not isinstance(name, str):
+        raise ConfigError(f"{source}: name: expected a string, found {name!r:.60}")
+    poses = _poses(_field(data, "poses", source), coordinates, source)
+    durations = _number_list(_field(data, "durations", source), "durations", source)
+    if len(durations) != len(poses) - 1:
+        raise ConfigError(f"{source}: durations: expected {len(poses) - 1} values, one per segment, "
+                          f"found {len(durations)}")
+    durations = np.array([number(d, f"{source}: durations[{i}]", ConfigError, positive=True)
+                          for i, d in enumerate(durations)])
+    samples = durations.sum() / step + 1
+    if samples > MAX_SAMPLES:
+        raise ConfigError(f"{source}: dt = {step:g} s over {durations.sum():g} s would need {samples:.3g} "
+                          f"samples; at most {MAX_SAMPLES:,} (a larger dt, or a shorter task)")
     try:
-        poses = np.array(_field(data, "poses", source), dtype=float)
-        durations = np.array(_field(data, "durations", source), dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{source}: 'poses' and 'durations' must be numbers") from None
-    if poses.ndim != 2 or poses.shape[1] != len(coordinates) or len(poses) < 2:
-        raise ConfigError(f"{source}: 'poses' must be a list of at least 2 poses of {len(coordinates)} "
-                          f"values ({', '.join(coordinates)})")
-    if durations.shape != (len(poses) - 1,):
-        raise ConfigError(f"{source}: 'durations' must hold {len(poses) - 1} values, one per segment")
-    if not np.all(np.isfinite(poses)):
-        raise ConfigError(f"{source}: 'poses' must be finite")
-    for index, duration in enumerate(durations):
-        _positive(duration, f"durations[{index}]", source)
-    try:
-        time, samples = quintic_segments(poses, durations, step)
+        time, sampled = quintic_segments(poses, durations, step)
     except ConfigError as error:
         raise ConfigError(f"{source}: {error}") from None
-    return Task(str(data.get("name", Path(path).stem)), coordinates, time, samples, step, source)
+    return Task(name, coordinates, time, sampled, step, source)
 
 
 def task_from_csv(path: str | Path) -> Task:
     """Read sampled poses from CSV: header ``t,<coordinates...>``, uniform time step [s].
 
     Raises:
-        ConfigError: Missing header fields, non-numbers (naming the line), a non-uniform step.
+        ConfigError: Missing header fields, non-numbers (naming the line), a non-uniform step,
+            fewer than two samples, more than :data:`~redres.validate.MAX_SAMPLES`.
     """
     source = str(path)
     try:
-        with open(path, newline="") as stream:
-            rows = list(csv.reader(stream))
-    except FileNotFoundError:
-        raise ConfigError(f"{source}: no such task file") from None
-    if len(rows) < 3 or not rows[0] or rows[0][0].strip() != "t":
-        raise ConfigError(f"{source}: expected a header 't,<coordinates>' and at least two samples")
+        rows = [row for row in csv.reader(io.StringIO(read_text(path, "task"), newline=""))]
+    except csv.Error as error:
+        raise ConfigError(f"{source}: not a valid CSV file ({error})") from None
+    if not rows or not rows[0] or rows[0][0].strip() != CSV_TASK_TIME_COLUMN:
+        raise ConfigError(f"{source}: line 1: expected a header 't,<coordinates>', found {rows[0] if rows else []!r:.60}")
     coordinates = tuple(c.strip() for c in rows[0][1:])
+    if not coordinates or not all(coordinates) or len(set(coordinates)) != len(coordinates):
+        raise ConfigError(f"{source}: line 1: expected distinct coordinate names after 't', found {rows[0]!r:.60}")
+    if len(rows) < 3:
+        raise ConfigError(f"{source}: expected at least two samples, found {len(rows) - 1}")
+    if len(rows) - 1 > MAX_SAMPLES:
+        raise ConfigError(f"{source}: {len(rows) - 1} samples; at most {MAX_SAMPLES:,}")
     values = []
     for line, row in enumerate(rows[1:], start=2):
+        if len(row) != len(coordinates) + 1:
+            raise ConfigError(f"{source}: line {line}: expected {len(coordinates) + 1} values, found {len(row)}")
         try:
             values.append([float(v) for v in row])
         except ValueError:
             raise ConfigError(f"{source}: line {line}: not a number in {row}") from None
-        if len(row) != len(coordinates) + 1:
-            raise ConfigError(f"{source}: line {line}: expected {len(coordinates) + 1} values")
     array = np.array(values)
     if not np.all(np.isfinite(array)):
         line, column = np.argwhere(~np.isfinite(array))[0]

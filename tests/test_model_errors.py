@@ -86,9 +86,9 @@ def test_pose_out_of_reach_names_the_leg_and_the_gap():
 
 def test_pose_with_wrong_shape():
     robot = load_variant("3PRRR")
-    with pytest.raises(ValueError, match="pose must hold 3"):
+    with pytest.raises(ValueError, match=r"pose \(3 values: x y rz\): expected shape \(3,\), found \(2,\)"):
         robot.inverse_kinematics([0.0, 0.0], [0.0, 0.0, 0.0])
-    with pytest.raises(ValueError, match="redundant must hold 3"):
+    with pytest.raises(ValueError, match=r"redundant \(3 values per pose: zeta_1 zeta_2 zeta_3\): expected shape \(3,\)"):
         robot.inverse_kinematics([0.0, 0.0, 0.0], [0.0])
 
 

@@ -134,7 +134,7 @@ def test_failed_save_leaves_nothing_behind(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(np, "savez", broken)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(PlanFileError, match="cannot write the plan: disk full"):
         result.save(target)
     assert target.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["plan.npz"]
 
@@ -159,12 +159,12 @@ def test_unreachable_task_pose_names_the_time(variant, far):
 
 
 @pytest.mark.parametrize("text, message", [
-    ("[costs]\nlink_distance = -1.0\n", r"\[costs\] link_distance must be a finite number >= 0"),
+    ("[costs]\nlink_distance = -1.0\n", r"\[costs\] link_distance: expected a number >= 0, found -1"),
     ("[smoothing]\ncr = nan\n", r"\[smoothing\] cr"),
     ("[limits]\njerk = 'fast'\n", r"\[limits\] jerk"),
     ("[limits]\nspeed = 1.0\n", "unknown key 'speed'"),
-    ("[colors]\n", "unknown sections"),
-    ("[gradient_projection]\naccuracy = 0.0\n", r"\[gradient_projection\] accuracy must be > 0"),
+    ("[colors]\n", "unknown section 'colors'"),
+    ("[gradient_projection]\naccuracy = 0.0\n", r"\[gradient_projection\] accuracy: expected a number > 0, found 0"),
     ("[gradient_projection]\ntolerance = nan\n", r"\[gradient_projection\] tolerance"),
     ("[gradient_projection]\nstep = 1e-3\n", "unknown key 'step'"),
 ])

@@ -61,10 +61,10 @@ def test_missing_fields(tmp_path, change, message):
 
 
 @pytest.mark.parametrize("change, replacement, message", [
-    ("dt = 0.002", "dt = -0.002", "'dt' must be finite and > 0"),
-    ("dt = 0.002", "dt = 0.0", "'dt' must be finite and > 0"),
+    ("dt = 0.002", "dt = -0.002", "dt: expected a number > 0, found -0.002"),
+    ("dt = 0.002", "dt = 0.0", "dt: expected a number > 0, found 0"),
     ("durations = [1.0, 0.5]", "durations = [1.0, 0.5003]", "not a positive multiple of dt"),
-    ("durations = [1.0, 0.5]", "durations = [1.0]", "'durations' must hold 2 values"),
+    ("durations = [1.0, 0.5]", "durations = [1.0]", "durations: expected 2 values, one per segment, found 1"),
     ("[0.01, 0.03, -0.1]]", "[0.01, 0.03]]", "poses"),
 ])
 def test_bad_fields(tmp_path, change, replacement, message):

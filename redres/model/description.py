@@ -17,6 +17,9 @@ import numpy as np
 from lxml import etree
 
 from ..exceptions import DescriptionError
+from ..formats import (GEPETTO_JOINT_TYPES, GEPETTO_LOOP_TYPES, REDRES_ELEMENTS, ROBOT_YAML_KEYS,
+                       first_unknown, unknown_key_message)
+from ..validate import number
 from .xacro_cache import cached_expansion
 
 CONSTRAINT_TYPES = ("revolute", "spherical", "fixed")
@@ -79,6 +82,25 @@ class DistanceSpec:
     reference: float
 
 
+@dataclass(frozen=True)
+class JointSpec:
+    """A URDF joint as written (before Pinocchio), for the checks that need what was given.
+
+    Attributes:
+        name: Joint name. type: URDF type (revolute, prismatic, continuous, fixed...).
+        lower, upper: Position limits [m or rad], None where ``<limit>`` does not give them.
+        velocity: Velocity limit [m/s or rad/s], None without ``<limit>``.
+        where: ``line N: <joint name=...>`` for messages.
+    """
+
+    name: str
+    type: str
+    lower: float | None
+    upper: float | None
+    velocity: float | None
+    where: str
+
+
 @dataclass
 class RobotDescription:
     """Everything read from a robot's files, before any kinematics.
@@ -101,6 +123,9 @@ class RobotDescription:
         distances: Frame pairs for distance costs.
         default_task: Path of the robot's default task file, or None.
         variants: Values of the xacro ``variant`` argument the description offers.
+        joints: The URDF's joints as written, by name.
+        substitutions: Joints a ``robot.yaml`` replaces (``joint_name`` -> ``joint_type``:
+            SPHERICAL or UJOINT_AB; FIXED ones are made fixed in ``urdf`` already).
     """
 
     name: str
@@ -119,6 +144,8 @@ class RobotDescription:
     distances: list[DistanceSpec] = field(default_factory=list)
     default_task: Path | None = None
     variants: list[str] = field(default_factory=list)
+    joints: dict[str, JointSpec] = field(default_factory=dict)
+    substitutions: dict[str, str] = field(default_factory=dict)
 
 
 def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
@@ -192,6 +219,68 @@ def _check_tree(root: etree._Element, reader: _Reader) -> None:
             f"the description has several root links {sorted(roots)}: connect them into one tree")
 
 
+def _optional_number(element: etree._Element, attribute: str, reader: _Reader,
+                     owner: etree._Element | None = None) -> float | None:
+    """The number in ``attribute`` of ``element`` (None if absent); errors name ``owner`` (default: it)."""
+    text = element.get(attribute)
+    if text is None:
+        return None
+    where, owner = ("", element) if owner is None else (f"<{element.tag}> ", owner)
+    try:
+        value = float(text)
+    except ValueError:
+        raise reader.fail(f"{where}attribute {attribute}={text!r} is not a number", owner) from None
+    if not np.isfinite(value):
+        raise reader.fail(f"{where}attribute {attribute}={text!r}: expected a finite number", owner)
+    return value
+
+
+def _read_joints(root: etree._Element, reader: _Reader) -> dict[str, JointSpec]:
+    """The joints as written, after the checks that hold for every joint: a moving joint's axis
+    is not zero; limits given are numbers with lower < upper and velocity >= 0."""
+    joints = {}
+    for element in root.findall("joint"):
+        kind = element.get("type", "")
+        limit = element.find("limit")
+        lower = upper = velocity = None
+        if limit is not None:
+            lower, upper, velocity = (_optional_number(limit, key, reader, element)
+                                      for key in ("lower", "upper", "velocity"))
+            if lower is not None and upper is not None and not lower < upper:
+                raise reader.fail(f"<limit> lower = {lower:g} is not below upper = {upper:g}"
+                                  + ("; a joint that cannot move is type='fixed'" if lower == upper else ""),
+                                  element)
+            if velocity is not None and velocity < 0:
+                raise reader.fail(f"<limit> velocity = {velocity:g}: expected >= 0", element)
+        if kind in ("revolute", "continuous", "prismatic") and np.linalg.norm(
+                reader.vector(element.find("axis"), "xyz", "1 0 0")) < 1e-12:
+            raise reader.fail("<axis xyz='0 0 0'>: a moving joint needs a non-zero axis", element)
+        name = element.get("name", "")
+        joints[name] = JointSpec(name, kind, lower, upper, velocity,
+                                 f"line {element.sourceline}: <joint name={name!r}>")
+    return joints
+
+
+def check_actuated_joint(description: RobotDescription, joint: str) -> None:
+    """Fail unless the actuated ``joint`` (revolute or prismatic) has position limits lower < upper
+    and a velocity limit > 0 in its ``<limit>``: URDF reads missing ones as 0, which is no limit.
+
+    Raises:
+        DescriptionError: Naming the joint and what its ``<limit>`` lacks.
+    """
+    spec = description.joints.get(joint)
+    if spec is None or spec.type not in ("revolute", "prismatic"):
+        return  # not a joint of the URDF, or continuous: the model's own checks name it
+    source = str(description.source) if description.source else "<string>"
+    if spec.lower is None or spec.upper is None:
+        missing = " and ".join(k for k, v in (("lower", spec.lower), ("upper", spec.upper)) if v is None)
+        raise DescriptionError(f"actuated joint {joint!r} needs position limits: its <limit> has no {missing} "
+                               "(URDF would read 0)", file=source, element=spec.where)
+    if not spec.velocity:
+        raise DescriptionError(f"actuated joint {joint!r} needs a velocity limit > 0 in its <limit>, found "
+                               f"{spec.velocity or 0:g}", file=source, element=spec.where)
+
+
 def _read_side(element: etree._Element, side: str, reader: _Reader) -> CutSide:
     link = reader.attribute(reader.required(element, side), "link")
     origin = element.find(f"{side}_origin")
@@ -254,6 +343,9 @@ def _read_metadata(root: etree._Element, reader: _Reader, description: RobotDesc
     meta = root.find("redres")
     if meta is None:
         return
+    for child in meta:
+        if isinstance(child.tag, str) and child.tag not in REDRES_ELEMENTS:
+            raise reader.fail(unknown_key_message(child.tag, REDRES_ELEMENTS, "element"), child)
     task = meta.find("task")
     if task is not None:
         description.task_frame = reader.attribute(task, "frame")
@@ -272,15 +364,14 @@ def _read_metadata(root: etree._Element, reader: _Reader, description: RobotDesc
     home = meta.find("home")
     if home is not None:
         for joint in home.findall("joint"):
-            try:
-                description.home[reader.attribute(joint, "name")] = float(reader.attribute(joint, "value"))
-            except ValueError:
-                raise reader.fail("home value is not a number", joint) from None
+            value = _optional_number(joint, "value", reader)
+            if value is None:
+                raise reader.fail("missing attribute 'value'", joint)
+            description.home[reader.attribute(joint, "name")] = value
     for distance in meta.findall("distance"):
-        try:
-            reference = float(reader.attribute(distance, "reference"))
-        except ValueError:
-            raise reader.fail("reference is not a number", distance) from None
+        reference = _optional_number(distance, "reference", reader)
+        if reference is None or reference <= 0:
+            raise reader.fail(f"reference: expected a length > 0 [m], found {reference}", distance)
         description.distances.append(DistanceSpec(
             name=reader.attribute(distance, "name"),
             frame_a=reader.attribute(distance, "frame_a"),
@@ -316,13 +407,22 @@ def parse_urdf(text: str, source: Path | None = None, args: dict[str, str] | Non
     description = RobotDescription(
         name=root.get("name", "robot"), urdf=text, source=source, args=dict(args or {}),
         loops=_read_constraints(root, reader), actuators=_read_transmissions(root, reader),
+        joints=_read_joints(root, reader),
     )
     _read_metadata(root, reader, description)
+    for actuator in description.actuators:
+        check_actuated_joint(description, actuator.joint)
     return description
 
 
+XACRO_TRUST_HINT = ("a xacro file is a program (its ${...} and $(eval ...) run Python): load a xacro you "
+                    "did not write only if you trust it, with trust_xacro=True (command line: --trust-xacro), "
+                    "or expand it yourself and load the URDF")
+
+
 def expand_xacro(path: Path, args: dict[str, str]) -> str:
-    """Expand a xacro file to URDF text (cached on disk: :mod:`~redres.model.xacro_cache`).
+    """Expand a xacro file to URDF text (cached on disk: :mod:`~redres.model.xacro_cache`). This
+    runs the file's Python expressions: only for trusted files.
 
     Raises:
         DescriptionError: The xacro processor failed (the message says why).
@@ -343,70 +443,143 @@ def _run_xacro(path: Path, args: dict[str, str]) -> tuple[str, list[str]]:
     return text, list(dict.fromkeys(xacro.all_includes))
 
 
-def read_description(path: Path, **xacro_args: str) -> RobotDescription:
+def _read_urdf_text(path: Path) -> str:
+    try:
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise DescriptionError(f"not a text file (byte {error.start} is not UTF-8); expected a URDF",
+                               file=str(path)) from None
+    except OSError as error:
+        raise DescriptionError(f"cannot read the file: {error.strerror or error}", file=str(path)) from None
+
+
+def read_description(path: Path, trust_xacro: bool = False, task_frame: str | None = None,
+                     task_coordinates: list[str] | None = None, **xacro_args: str) -> RobotDescription:
     """Read a URDF or xacro file, and its Gepetto sidecar ``robot.yaml`` if present.
 
+    A plain URDF is parsed as XML only (no entity expansion, no network, nothing run). A xacro
+    file is a program and is expanded only if ``trust_xacro`` (the bundled robots are).
+
+    Args:
+        path: The URDF or xacro file.
+        trust_xacro: Expand a xacro file (which runs its Python expressions).
+        task_frame, task_coordinates: The task, where the files name none (or to replace theirs).
+        **xacro_args: Xacro arguments.
+
     Raises:
-        DescriptionError: If the file cannot be read or is invalid.
+        DescriptionError: If the file cannot be read, is invalid, or is an untrusted xacro.
     """
     path = Path(path)
     if not path.is_file():
-        raise DescriptionError("no such file", file=str(path))
+        raise DescriptionError("no such file" if not path.exists() else "not a file", file=str(path))
     if path.name.endswith(".xacro"):
+        if not trust_xacro:
+            raise DescriptionError(f"not expanded: {XACRO_TRUST_HINT}", file=str(path))
         text = expand_xacro(path, xacro_args)
     else:
         if xacro_args:
             raise DescriptionError(
                 f"xacro arguments {sorted(xacro_args)} given for a plain URDF file", file=str(path))
-        text = path.read_text()
+        text = _read_urdf_text(path)
     description = parse_urdf(text, source=path, args={k: str(v) for k, v in xacro_args.items()})
     sidecar = path.parent / "robot.yaml"
     if sidecar.is_file():
         read_gepetto_sidecar(sidecar, description)
+    if task_frame is not None or task_coordinates is not None:
+        if task_frame is None or not task_coordinates:
+            raise DescriptionError("a task frame and its task coordinates are given together "
+                                   "(--task-frame and --task-coordinates)", file=str(path))
+        description.task_frame, description.task_coordinates = str(task_frame), [str(c) for c in task_coordinates]
     return description
 
 
-def read_gepetto_sidecar(path: Path, description: RobotDescription) -> None:
-    """Add the loops and actuators of a Gepetto example-parallel-robots ``robot.yaml``.
+def _names_list(data: dict, key: str, source: str) -> list[str]:
+    value = data.get(key, [])
+    if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
+        raise DescriptionError(f"expected a list of names, found {value!r:.60}", file=source, element=key)
+    return value
 
-    Reads ``closed_loop`` (frame-name pairs), ``type`` ('3d' or '6d') and ``name_mot``;
-    also redres's optional keys ``task_frame``, ``task_coordinates``, ``redundant`` and
-    ``home`` (joint name -> value).
+
+def _make_fixed(description: RobotDescription, joints: list[str], source: str) -> None:
+    """Turn ``joints`` of the URDF into fixed joints (Gepetto's FIXED: frozen at 0)."""
+    root = etree.fromstring(description.urdf.encode())
+    for name in joints:
+        element = next((e for e in root.findall("joint") if e.get("name") == name), None)
+        if element is None:
+            raise DescriptionError(f"joint {name!r} does not exist in the URDF", file=source, element="joint_name")
+        element.set("type", "fixed")
+    description.urdf = etree.tostring(root, encoding="unicode")
+
+
+def read_gepetto_sidecar(path: Path, description: RobotDescription) -> None:
+    """Add the loops, actuators and joint substitutions of a Gepetto example-parallel-robots ``robot.yaml``.
+
+    Reads ``closed_loop`` (frame-name pairs), ``type`` ('3d' or '6d', any case; default '6d'),
+    ``name_mot``, and ``joint_name`` / ``joint_type`` (SPHERICAL, FIXED, UJOINT_AB); also
+    redres's optional keys ``task_frame``, ``task_coordinates``, ``redundant`` and ``home``
+    (joint name -> value). Keys are those of :data:`redres.formats.ROBOT_YAML_KEYS`.
 
     Raises:
-        DescriptionError: If the YAML is malformed or inconsistent.
+        DescriptionError: If the YAML is malformed or inconsistent (naming the key).
     """
     import yaml
 
     source = str(path)
     try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as error:
+        data = yaml.safe_load(path.read_bytes().decode("utf-8")) or {}
+    except (yaml.YAMLError, UnicodeDecodeError) as error:
         raise DescriptionError(f"not valid YAML: {error}", file=source) from None
     if not isinstance(data, dict):
         raise DescriptionError("expected a mapping at the top level", file=source)
+    unknown = first_unknown((str(k) for k in data), ROBOT_YAML_KEYS)
+    if unknown is not None:
+        raise DescriptionError(unknown_key_message(unknown, ROBOT_YAML_KEYS), file=source)
     pairs = data.get("closed_loop", [])
+    if not isinstance(pairs, list):
+        raise DescriptionError(f"expected a list of frame-name pairs, found {pairs!r:.60}", file=source,
+                               element="closed_loop")
     types = data.get("type", ["6d"] * len(pairs))
-    if len(types) != len(pairs):
-        raise DescriptionError(
-            f"'type' has {len(types)} entries but 'closed_loop' has {len(pairs)}", file=source, element="type")
+    if not isinstance(types, list) or len(types) != len(pairs):
+        raise DescriptionError(f"expected a list of {len(pairs)} entries ('3d' or '6d'), one per closed_loop "
+                               f"pair, found {types!r:.60}", file=source, element="type")
     identity = np.eye(3)
     for index, (pair, kind) in enumerate(zip(pairs, types)):
         if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(p, str) for p in pair)):
-            raise DescriptionError(f"entry {index} must be a pair of frame names", file=source, element="closed_loop")
-        if kind not in GEPETTO_TYPES:
-            raise DescriptionError(f"entry {index} is {kind!r}, expected '3d' or '6d'", file=source, element="type")
+            raise DescriptionError(f"entry {index} must be a pair of frame names, found {pair!r:.60}", file=source,
+                                   element="closed_loop")
+        if not isinstance(kind, str) or kind.lower() not in GEPETTO_LOOP_TYPES:
+            raise DescriptionError(f"entry {index} is {kind!r}, expected '3d' or '6d' (any case)", file=source,
+                                   element="type")
         sides = [CutSide(link=name, translation=np.zeros(3), rotation=identity, axis=np.array([0.0, 0.0, 1.0]))
                  for name in pair]
         description.loops.append(LoopClosureSpec(
-            name=f"{pair[0]}-{pair[1]}", type=GEPETTO_TYPES[kind], parent=sides[0], child=sides[1],
+            name=f"{pair[0]}-{pair[1]}", type=GEPETTO_TYPES[kind.lower()], parent=sides[0], child=sides[1],
             where=f"{source}: closed_loop[{index}]"))
-    for joint in data.get("name_mot", []):
-        description.actuators.append(ActuatorSpec(joint=str(joint), name=f"{joint}_actuator"))
+    joints, joint_types = _names_list(data, "joint_name", source), _names_list(data, "joint_type", source)
+    if len(joints) != len(joint_types):
+        raise DescriptionError(f"'joint_type' has {len(joint_types)} entries but 'joint_name' has {len(joints)}",
+                               file=source, element="joint_type")
+    for joint, kind in zip(joints, joint_types):
+        if kind not in GEPETTO_JOINT_TYPES:
+            raise DescriptionError(f"{kind!r} for joint {joint!r}: expected one of {', '.join(GEPETTO_JOINT_TYPES)}",
+                                   file=source, element="joint_type")
+        if joint not in description.joints:
+            raise DescriptionError(f"joint {joint!r} does not exist in the URDF", file=source, element="joint_name")
+    _make_fixed(description, [j for j, k in zip(joints, joint_types) if k == "FIXED"], source)
+    description.substitutions.update({j: k for j, k in zip(joints, joint_types) if k != "FIXED"})
+    for joint in _names_list(data, "name_mot", source):
+        description.actuators.append(ActuatorSpec(joint=joint, name=f"{joint}_actuator"))
+        check_actuated_joint(description, joint)
     if "task_frame" in data:
-        description.task_frame = str(data["task_frame"])
-        description.task_coordinates = [str(c) for c in data.get("task_coordinates", [])]
+        if not isinstance(data["task_frame"], str):
+            raise DescriptionError(f"expected a frame name, found {data['task_frame']!r:.60}", file=source,
+                                   element="task_frame")
+        description.task_frame = data["task_frame"]
+        description.task_coordinates = _names_list(data, "task_coordinates", source)
     if "redundant" in data:
-        description.redundant = [str(j) for j in data["redundant"]]
-    for joint, value in (data.get("home") or {}).items():
-        description.home[str(joint)] = float(value)
+        description.redundant = _names_list(data, "redundant", source)
+    home = data.get("home") or {}
+    if not isinstance(home, dict):
+        raise DescriptionError(f"expected a mapping joint: value, found {home!r:.60}", file=source, element="home")
+    for joint, value in home.items():
+        description.home[str(joint)] = number(value, f"{source}: home: {joint}", DescriptionError)

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..exceptions import NotWithinLimits, PoseUnreachable, WorkingModeChanged
+from ..validate import finite_array
 from . import newton
 from .analysis import ModeBlock, worst_loop
 
@@ -53,15 +54,12 @@ def check_inputs(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray) ->
     """Poses (..., m) and redundant values (..., redundancy) of matching shapes, finite.
 
     Raises:
-        ValueError: Otherwise, naming the coordinates or joints expected.
+        InputError: Otherwise, naming the coordinates or joints expected.
     """
     m, nr = len(robot.task_coordinates), len(robot.redundant_names)
-    if poses.shape[-1:] != (m,) or not np.all(np.isfinite(poses)):
-        raise ValueError(f"pose must hold {m} finite values ({' '.join(robot.task_coordinates)}), got {poses}")
-    if redundant.shape[-1:] != (nr,) or redundant.shape[:-1] != poses.shape[:-1] or \
-            not np.all(np.isfinite(redundant)):
-        raise ValueError(f"redundant must hold {nr} finite values ({' '.join(robot.redundant_names)}) per "
-                         f"pose, got {redundant}")
+    finite_array(poses, f"pose ({m} values: {' '.join(robot.task_coordinates)})", poses.shape[:-1] + (m,))
+    finite_array(redundant, f"redundant ({nr} values per pose: {' '.join(robot.redundant_names)})",
+                 poses.shape[:-1] + (nr,))
     robot.equations.task.check_poses(poses)
 
 
@@ -101,10 +99,10 @@ def solve_batch(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray, q_g
 def solve_one(robot: RobotModel, pose: np.ndarray, redundant: np.ndarray, q_guess: np.ndarray | None,
               mode: tuple[int, ...] | None) -> np.ndarray:
     """See :meth:`RobotModel.inverse_kinematics`."""
-    pose = np.asarray(pose, dtype=float).reshape(-1)
-    redundant = np.asarray(redundant, dtype=float).reshape(-1)
+    pose = finite_array(pose, "pose").reshape(-1)
+    redundant = finite_array(redundant, "redundant").reshape(-1)
     check_inputs(robot, pose, redundant)
-    q = (robot.q_home if q_guess is None else np.asarray(q_guess, dtype=float)).copy()
+    q = (robot.q_home if q_guess is None else finite_array(q_guess, "q_guess", (robot.model.nq,))).copy()
     if mode is None:
         mode = robot.home_mode if q_guess is None else working_mode(robot, q)
     q[robot.redundant_q] = redundant
@@ -125,8 +123,8 @@ def solve_one(robot: RobotModel, pose: np.ndarray, redundant: np.ndarray, q_gues
 def solve_path(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray, q_start: np.ndarray | None,
                mode: tuple[int, ...] | None, times: np.ndarray | None, q_guess: np.ndarray | None) -> np.ndarray:
     """See :meth:`RobotModel.inverse_kinematics_path`."""
-    poses = np.asarray(poses, dtype=float)
-    redundant = np.asarray(redundant, dtype=float).reshape(len(poses), -1)
+    poses = finite_array(poses, "poses", (None, len(robot.task_coordinates)))
+    redundant = finite_array(redundant, "redundant").reshape(len(poses), -1)
     check_inputs(robot, poses, redundant)
     mode = robot.home_mode if mode is None else tuple(mode)
     start = robot.q_home if q_start is None else np.asarray(q_start, dtype=float)
@@ -181,9 +179,8 @@ def open_loop(robot: RobotModel, q: np.ndarray, pose: np.ndarray) -> str:
 
 def forward(robot: RobotModel, actuated, q_guess: np.ndarray | None) -> np.ndarray:
     """See :meth:`RobotModel.forward_kinematics`."""
-    actuated = np.asarray(actuated, dtype=float).reshape(-1)
-    if actuated.shape != (len(robot.actuated_names),) or not np.all(np.isfinite(actuated)):
-        raise ValueError(f"actuated must hold {len(robot.actuated_names)} finite values, got {actuated}")
-    q = (robot.q_home if q_guess is None else np.asarray(q_guess, dtype=float)).copy()
+    actuated = finite_array(np.ravel(actuated), f"actuated ({len(robot.actuated_names)} values)",
+                            (len(robot.actuated_names),))
+    q = (robot.q_home if q_guess is None else finite_array(q_guess, "q_guess", (robot.model.nq,))).copy()
     q[robot.actuated_q] = actuated
     return newton.close(robot.data, q, robot.layout.passive_v)[0]

@@ -64,11 +64,14 @@ def resolve(name_or_path: str | os.PathLike) -> Path:
         f"{key!r} is neither a bundled robot ({', '.join(robots) or 'none found'}) nor a URDF/xacro file")
 
 
-def load(name_or_path: str | os.PathLike, **xacro_args: str) -> RobotModel:
+def load(name_or_path: str | os.PathLike, trust_xacro: bool = False, task_frame: str | None = None,
+         task_coordinates: list[str] | None = None, **xacro_args: str) -> RobotModel:
     """Load a closed-chain robot.
 
     Args:
         name_or_path: A bundled robot name (``"3prrr"``) or a URDF/xacro file (or its folder).
+        trust_xacro: Expand a xacro file that is not bundled: this runs its Python (docs/security.md).
+        task_frame, task_coordinates: The task where the description names none (e.g. Gepetto's robots).
         **xacro_args: Xacro arguments, e.g. ``variant="3PRRR"``; a variant is matched to the
             declared ones regardless of case, and the default is passed when none is given
             (so ``RobotModel.variant`` names the variant used).
@@ -90,4 +93,6 @@ def load(name_or_path: str | os.PathLike, **xacro_args: str) -> RobotModel:
     variant = match_variant(path, xacro_args.pop("variant", None))
     if variant is not None:
         xacro_args["variant"] = variant
-    return RobotModel(read_description(path, **xacro_args))
+    trusted = trust_xacro or robots_directory().resolve() in path.resolve().parents
+    return RobotModel(read_description(path, trust_xacro=trusted, task_frame=task_frame,
+                                       task_coordinates=task_coordinates, **xacro_args))

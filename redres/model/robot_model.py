@@ -212,7 +212,7 @@ class RobotModel:
             their limits (to :data:`~redres.model.inverse_kinematics.LIMIT_TOLERANCE`).
 
         Raises:
-            ValueError: Wrong shapes, or a rotation vector of pi or more.
+            InputError: Wrong shapes, NaN or inf, or a rotation vector of pi or more.
             PoseUnreachable: No closed configuration; names the loop that stays open and by how much.
             WorkingModeChanged: Newton converged in another working mode.
             NotWithinLimits: The solution puts an actuated joint outside its limits (names it).
@@ -253,7 +253,7 @@ class RobotModel:
             q_guess: Warm start (default: home), shape (nq,).
 
         Raises:
-            ValueError: Wrong shape. ClosureNotSatisfied: Newton did not converge.
+            InputError: Wrong shape, NaN or inf. ClosureNotSatisfied: Newton did not converge.
         """
         return inverse_kinematics.forward(self, actuated, q_guess)
 

@@ -37,9 +37,13 @@ import numpy as np
 from .._toml import read_toml
 from ..costs import PAPER_WEIGHTS
 from ..exceptions import ConfigError
+from ..formats import CONFIG_SECTIONS, first_unknown, unknown_key_message
+from ..validate import number, number_or_list
 
-SMOOTHING_KEYS = ("cr", "ca", "cfv", "cfa")
-LIMIT_KEYS = ("jerk", "acceleration", "velocity")
+
+SMOOTHING_KEYS = tuple(k for k in CONFIG_SECTIONS["smoothing"] if k != "method")
+LIMIT_KEYS = CONFIG_SECTIONS["limits"]
+METHODS = ("ddp", "banded", "qp")
 
 
 @dataclass
@@ -51,7 +55,7 @@ class PlanningConfig:
         cost_options: Options per cost name.
         smoothing: Smoothing weights cr, ca, cfv, cfa (missing keys: Table 2).
         method: "ddp", "banded" or "qp" (see :func:`redres.smoothing.smooth`).
-        limits: jerk, acceleration, velocity limits (None: unlimited; velocity None: from URDF).
+        limits: jerk, acceleration, velocity limits, each > 0 (None: unlimited; velocity None: from URDF).
         tolerance: Gradient-projection residual tolerance [m or rad].
         accuracy: Gradient-projection local error per step [m or rad].
         source: File it came from.
@@ -66,57 +70,78 @@ class PlanningConfig:
     accuracy: float = 1e-6
     source: str | None = None
 
+    def limit(self, key: str, joints: list[str]) -> np.ndarray | None:
+        """The limit ``key`` (jerk, acceleration, velocity) per joint of ``joints``, or None if unset.
 
-def _number(value, where: str, allow_list: bool = False):
-    try:
+        Raises:
+            ConfigError: A list whose length is not the number of joints (naming them).
+        """
+        value = self.limits.get(key)
+        if value is None:
+            return None
         array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{where} must be a number, got {value!r}") from None
-    if array.ndim > (1 if allow_list else 0) or not np.all(np.isfinite(array)) or np.any(array < 0):
-        raise ConfigError(f"{where} must be a finite number >= 0{' (or a list of them)' if allow_list else ''}, "
-                          f"got {value!r}")
-    return array.tolist()
+        if array.ndim == 1 and len(array) != len(joints):
+            raise ConfigError(f"{self.source or 'config'}: [limits] {key}: expected one number or a list of "
+                              f"{len(joints)} ({', '.join(joints)}), found a list of {len(array)}")
+        return np.broadcast_to(array, (len(joints),)).copy()
+
+
+def _table(data: dict, key: str, source: str) -> dict:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise ConfigError(f"{source}: {key}: expected a table [{key}], found {type(value).__name__} {value!r:.60}")
+    return value
+
+
+def _known(table: dict, section: str, source: str) -> None:
+    unknown = first_unknown(table, CONFIG_SECTIONS[section])
+    if unknown is not None:
+        raise ConfigError(f"{source}: [{section}] {unknown_key_message(unknown, CONFIG_SECTIONS[section])}")
 
 
 def load_config(path: str | Path) -> PlanningConfig:
     """Read a planning configuration from TOML.
 
     Raises:
-        ConfigError: Unreadable file, unknown section or key, bad numbers (names file and key).
+        ConfigError: Unreadable file, unknown section or key (naming the nearest known one),
+            values of the wrong type or range (names file and key).
     """
     source = str(path)
     data = read_toml(path, "config")
-    known = {"imports", "costs", "cost_options", "smoothing", "limits", "gradient_projection"}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise ConfigError(f"{source}: unknown sections {unknown}; known: {sorted(known)}")
+    unknown = first_unknown(data, CONFIG_SECTIONS)
+    if unknown is not None:
+        raise ConfigError(f"{source}: {unknown_key_message(unknown, CONFIG_SECTIONS, 'section')}")
     config = PlanningConfig(source=source)
-    for module in data.get("imports", []):
+    imports = data.get("imports", [])
+    if not isinstance(imports, list) or not all(isinstance(m, str) for m in imports):
+        raise ConfigError(f"{source}: imports: expected a list of module names, found {imports!r:.60}")
+    for module in imports:
         try:
-            importlib.import_module(str(module))
+            importlib.import_module(module)
         except ImportError as error:
             raise ConfigError(f"{source}: imports: cannot import {module!r} ({error})") from None
     if "costs" in data:
-        config.costs = {name: _number(w, f"{source}: [costs] {name}") for name, w in data["costs"].items()}
-    config.cost_options = dict(data.get("cost_options", {}))
-    smoothing = dict(data.get("smoothing", {}))
-    config.method = str(smoothing.pop("method", "ddp"))
-    if config.method not in ("ddp", "banded", "qp"):
-        raise ConfigError(f"{source}: [smoothing] method must be 'ddp', 'banded' or 'qp', got {config.method!r}")
+        config.costs = {name: number(w, f"{source}: [costs] {name}", ConfigError, non_negative=True)
+                        for name, w in _table(data, "costs", source).items()}
+    for name, options in _table(data, "cost_options", source).items():
+        if not isinstance(options, dict):
+            raise ConfigError(f"{source}: [cost_options] {name}: expected a table of options "
+                              f"([cost_options.{name}]), found {options!r:.60}")
+        config.cost_options[name] = dict(options)
+    smoothing = dict(_table(data, "smoothing", source))
+    _known(smoothing, "smoothing", source)
+    config.method = smoothing.pop("method", "ddp")
+    if config.method not in METHODS:
+        raise ConfigError(f"{source}: [smoothing] method: expected one of {', '.join(METHODS)}, "
+                          f"found {config.method!r:.60}")
     for key, value in smoothing.items():
-        if key not in SMOOTHING_KEYS:
-            raise ConfigError(f"{source}: [smoothing] unknown key {key!r}; known: {list(SMOOTHING_KEYS)}")
-        config.smoothing[key] = _number(value, f"{source}: [smoothing] {key}")
-    for key, value in data.get("limits", {}).items():
-        if key not in LIMIT_KEYS:
-            raise ConfigError(f"{source}: [limits] unknown key {key!r}; known: {list(LIMIT_KEYS)}")
-        config.limits[key] = _number(value, f"{source}: [limits] {key}", allow_list=True)
-    projection = data.get("gradient_projection", {})
+        config.smoothing[key] = number(value, f"{source}: [smoothing] {key}", ConfigError, non_negative=True)
+    limits = _table(data, "limits", source)
+    _known(limits, "limits", source)
+    for key, value in limits.items():
+        config.limits[key] = number_or_list(value, f"{source}: [limits] {key}", ConfigError, positive=True)
+    projection = _table(data, "gradient_projection", source)
+    _known(projection, "gradient_projection", source)
     for key, value in projection.items():
-        if key not in ("tolerance", "accuracy"):
-            raise ConfigError(f"{source}: [gradient_projection] unknown key {key!r}; known: ['tolerance', 'accuracy']")
-        number = float(_number(value, f"{source}: [gradient_projection] {key}"))
-        if not number > 0:
-            raise ConfigError(f"{source}: [gradient_projection] {key} must be > 0")
-        setattr(config, key, number)
+        setattr(config, key, number(value, f"{source}: [gradient_projection] {key}", ConfigError, positive=True))
     return config

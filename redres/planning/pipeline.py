@@ -52,16 +52,11 @@ def default_config(robot: RobotModel) -> PlanningConfig:
 
 def _limits(robot: RobotModel, config: PlanningConfig) -> Limits:
     """Limits of the redundant joints: position and velocity from the description, the rest from config."""
-    nr = len(robot.redundant_names)
-
-    def per_joint(value: object) -> np.ndarray:
-        return np.broadcast_to(np.asarray(value, dtype=float), nr).copy()
-
-    velocity = config.limits.get("velocity")
+    names = robot.redundant_names
+    velocity = config.limit("velocity", names)
     return Limits(
-        jerk=None if config.limits.get("jerk") is None else per_joint(config.limits["jerk"]),
-        acceleration=None if config.limits.get("acceleration") is None else per_joint(config.limits["acceleration"]),
-        velocity=per_joint(robot.velocity_limit[robot.redundant_v] if velocity is None else velocity),
+        jerk=config.limit("jerk", names), acceleration=config.limit("acceleration", names),
+        velocity=robot.velocity_limit[robot.redundant_v].copy() if velocity is None else velocity,
         position=(robot.lower[robot.redundant_q].copy(), robot.upper[robot.redundant_q].copy()),
     )
 
