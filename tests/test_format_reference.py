@@ -14,6 +14,7 @@ import pytest
 import redres
 from redres.costs import COSTS
 from redres.exceptions import ConfigError
+from redres.formats import CONFIG_SECTIONS
 from redres.planning import load_config
 from redres.tasks import load_task
 
@@ -41,13 +42,6 @@ def _table(heading: str, which: int = 0) -> list[list[str]]:
 
 def _keys(rows: list[list[str]]) -> list[str]:
     return [re.fullmatch(r"`([^`]+)`", row[0]).group(1) for row in rows if row[0].startswith("`")]
-
-
-def _known_from_error(error: ConfigError) -> set[str]:
-    """The 'known: [...]' list of a loader's unknown-key error."""
-    match = re.search(r"known: \[(.*?)\]", str(error))
-    assert match, str(error)
-    return set(re.findall(r"'([^']+)'", match.group(1)))
 
 
 def _write(path: Path, text: str) -> Path:
@@ -116,16 +110,17 @@ def test_every_documented_config_key_is_accepted(tmp_path):
 
 
 def test_every_accepted_config_key_is_documented(tmp_path):
+    """The config schema (redres.formats.CONFIG_SECTIONS, which the loader checks against) is documented."""
     documented = _config_rows()
     sections = {key.split(".")[0] for key in documented}
-    with pytest.raises(ConfigError) as unknown_section:
+    with pytest.raises(ConfigError, match="unknown section 'not_a_section'"):
         load_config(_write(tmp_path / "section.toml", "[not_a_section]\nx = 1\n"))
-    assert _known_from_error(unknown_section.value) <= sections
+    assert set(CONFIG_SECTIONS) <= sections
     for section in ("smoothing", "limits", "gradient_projection"):
-        with pytest.raises(ConfigError) as unknown_key:
+        with pytest.raises(ConfigError, match="unknown key 'not_a_key'"):
             load_config(_write(tmp_path / f"{section}.toml", f"[{section}]\nnot_a_key = 1\n"))
         keys = {key.split(".", 1)[1] for key in documented if key.startswith(f"{section}.")}
-        assert _known_from_error(unknown_key.value) <= keys, section
+        assert set(CONFIG_SECTIONS[section]) <= keys, section
     documented_costs = {key.split(".", 1)[1] for key in documented if key.startswith("costs.")}
     # redres's own costs (a test may have registered one of its own before)
     assert documented_costs == {name for name in COSTS.available() if COSTS.get(name).__module__.startswith("redres.")}
