@@ -108,9 +108,10 @@ def _inspect_data(robot) -> dict:
         kind = ("actuated" if name in robot.actuated_names else
                 "task" if name in robot.task_joint_names else "passive")
         bounded = joint.nq == joint.nv  # a 'continuous' joint (cos, sin) has no position limits
+        low, high = (float(limit[joint.idx_q]) if bounded else np.nan for limit in (lower, upper))
         joints.append({"name": name, "role": kind, "redundant": name in robot.redundant_names,
-                       "type": joint.shortname(), "lower": float(lower[joint.idx_q]) if bounded else None,
-                       "upper": float(upper[joint.idx_q]) if bounded else None,
+                       "type": joint.shortname(), "lower": low if np.isfinite(low) else None,
+                       "upper": high if np.isfinite(high) else None,
                        "velocity": float(robot.velocity_limit[joint.idx_v])})
     for name in robot.locked_names:
         joints.append({"name": name, "role": "locked", "redundant": False, "type": "fixed",
@@ -157,8 +158,8 @@ def _print_inspect(data: dict) -> None:
         role = joint["role"] + ("*" if joint["redundant"] else "")
         limits = ""  # a locked joint: none
         if joint["velocity"] is not None:  # position limits, none for a continuous joint, then velocity
-            position = (f"{'-':>10} {'-':>10}" if joint["lower"] is None else
-                        f"{joint['lower']:>10.4g} {joint['upper']:>10.4g}")
+            position = " ".join(f"{'-':>10}" if joint[side] is None else f"{joint[side]:>10.4g}"
+                                for side in ("lower", "upper"))
             limits = f"{position} {joint['velocity']:>10.4g}"
         print(f"  {joint['name']:<12} {role:<9} {joint['type']:<10} {limits}")
     print("  (* redundant: the redundancy parameters; SI units: m, rad, m/s, rad/s)")

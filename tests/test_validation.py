@@ -173,17 +173,31 @@ def _replace_limit(urdf: str, joint: str, replacement: str) -> str:
     ("beta_2", '<limit lower="1" upper="-1" effort="1" velocity="1"/>', ["beta_2", "lower = 1 is not below upper = -1"]),
     ("zeta_2", '<limit lower="-0.2" upper="0.2" effort="1" velocity="0"/>',
      ["actuated joint 'zeta_2' needs a velocity limit > 0", "found 0"]),
-    ("theta_1", '<limit effort="1" velocity="1"/>',
-     ["actuated joint 'theta_1' needs position limits", "no lower and upper"]),
-    ("theta_3", '<limit upper="1" effort="1" velocity="1"/>', ["actuated joint 'theta_3'", "no lower"]),
+    ("zeta_1", '<limit effort="1" velocity="1"/>',
+     ["redundant joint 'zeta_1' needs position limits", "no lower and upper"]),
+    ("zeta_3", '<limit upper="1" effort="1" velocity="1"/>', ["redundant joint 'zeta_3'", "no lower"]),
     ("zeta_1", '<limit lower="-0.2" upper="inf" effort="1" velocity="1"/>', ["upper='inf': expected a finite"]),
-], ids=["lower = upper", "lower > upper", "velocity 0", "no lower/upper", "no lower", "inf"])
+], ids=["lower = upper", "lower > upper", "velocity 0", "redundant no lower/upper", "redundant no lower", "inf"])
 def test_joint_limits_that_are_refused(capsys, tmp_path, prrr_urdf, joint, replacement, fragments):
     path = tmp_path / "robot.urdf"
     path.write_text(_replace_limit(prrr_urdf, joint, replacement))
     status, stderr = run(capsys, "inspect", path)
     assert status == 2
     assert_one_line(stderr, str(path), f"<joint name='{joint}'>", *fragments)
+
+
+def test_a_revolute_motor_without_position_limits_is_unbounded(tmp_path, prrr_urdf):
+    """theta_1 (not redundant) with <limit effort velocity> only: unbounded, not [0, 0]; same kinematics."""
+    path = tmp_path / "robot.urdf"
+    path.write_text(_replace_limit(prrr_urdf, "theta_1", '<limit effort="1" velocity="3"/>'))
+    robot, reference = redres.load(path), load_variant("3PRRR")
+    index = robot.model.joints[robot.model.getJointId("theta_1")].idx_q
+    assert robot.lower[index] == -np.inf and robot.upper[index] == np.inf
+    others = np.delete(np.arange(robot.model.nq), index)
+    np.testing.assert_array_equal(robot.lower[others], reference.lower[others])
+    pose, zeta = [0.01, -0.02, 0.1], [0.01, 0.0, -0.01]
+    np.testing.assert_allclose(robot.inverse_kinematics(pose, zeta), reference.inverse_kinematics(pose, zeta),
+                               atol=1e-10)
 
 
 def test_prismatic_joint_with_zero_axis(capsys, tmp_path, prrr_urdf):

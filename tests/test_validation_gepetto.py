@@ -137,13 +137,20 @@ def test_substituted_trees_against_pinocchio():
 
 
 @pytest.mark.parametrize("joint_name, joint_type, message", [
-    ("elbow9", "SPHERICAL", "joint 'elbow9' does not exist"),
     ("elbow1", "HINGE", "'HINGE' for joint 'elbow1': expected one of SPHERICAL, FIXED"),
     ("elbow1, elbow2", "SPHERICAL", "'joint_type' has 1 entries but 'joint_name' has 2"),
 ])
 def test_bad_substitutions(tmp_path, joint_name, joint_type, message):
     with pytest.raises(DescriptionError, match=message):
         redres.load(gepetto_five_bar(tmp_path / "r", joint_name=joint_name, joint_type=joint_type))
+
+
+def test_a_substitution_of_no_joint_is_said_and_passed_over(tmp_path, reference):
+    """As Gepetto's loader does (one of their robots names such a joint), but with a warning."""
+    path = gepetto_five_bar(tmp_path / "r", joint_name="elbow9", joint_type="SPHERICAL")
+    with pytest.warns(UserWarning, match=r"joint_name \['elbow9'\] name no joint of the URDF: not substituted"):
+        robot = redres.load(path)
+    assert robot.model.nq == reference.model.nq
 
 
 def test_task_frame_from_the_command_line_and_the_api(tmp_path, capsys, reference):
@@ -160,16 +167,26 @@ def test_task_frame_from_the_command_line_and_the_api(tmp_path, capsys, referenc
         redres.load(path, task_frame="effector")
 
 
-def test_an_unedited_gepetto_actuator_without_position_limits_is_named(tmp_path):
-    """Gepetto's five-bar gives its motors <limit effort velocity> only: a load error naming the motor."""
+def test_motors_without_position_limits_as_gepetto_writes_them(tmp_path, capsys, reference):
+    """Gepetto's five-bar gives its motors <limit effort velocity> only: unbounded motors (URDF
+    would read [0, 0]); made redundant, such a joint is a load error naming it."""
     def no_limits(urdf: str) -> str:
-        start = urdf.index('<joint name="mot1"')
-        limit = urdf.index("<limit", start)
-        return urdf[:limit] + '<limit effort="1" velocity="20"/>' + urdf[urdf.index("/>", limit) + 2:]
+        for motor in ("mot1", "mot2"):
+            start = urdf.index(f'<joint name="{motor}"')
+            limit = urdf.index("<limit", start)
+            urdf = urdf[:limit] + '<limit effort="1" velocity="20"/>' + urdf[urdf.index("/>", limit) + 2:]
+        return urdf
 
-    with pytest.raises(DescriptionError, match=r"actuated joint 'mot1' needs position limits: its <limit> has no "
+    robot = redres.load(gepetto_five_bar(tmp_path / "r", urdf_edit=no_limits))
+    motors = [robot.model.joints[robot.model.getJointId(m)].idx_q for m in ("mot1", "mot2")]
+    assert np.all(robot.lower[motors] == -np.inf) and np.all(robot.upper[motors] == np.inf)
+    np.testing.assert_allclose(robot.actuated(robot.inverse_kinematics(POSE)),
+                               reference.actuated(reference.inverse_kinematics(POSE)), atol=1e-9)
+    assert cli.main(["inspect", str(tmp_path / "r" / "robot.urdf"), "--json"]) == 0
+    assert "Infinity" not in capsys.readouterr().out  # JSON has no infinity: unbounded is null
+    with pytest.raises(DescriptionError, match=r"redundant joint 'mot1' needs position limits: its <limit> has no "
                                                r"lower and upper"):
-        redres.load(gepetto_five_bar(tmp_path / "r", urdf_edit=no_limits))
+        redres.load(gepetto_five_bar(tmp_path / "red", urdf_edit=no_limits, task=YAML_TASK + "redundant: [mot1]\n"))
 
 
 def test_untrusted_xacro_is_not_expanded(tmp_path, capsys):

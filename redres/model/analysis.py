@@ -22,7 +22,7 @@ from ..exceptions import ClosureNotSatisfied, DescriptionError, FrameNotFound, J
 from . import newton
 from .closure import LoopConstraint
 from .description import RobotDescription
-from .joint_substitution import substitute_joints
+from .joint_substitution import open_missing_limits, substitute_joints
 from .kinematics_data import KinematicsData
 from .structure import maximum_matching, null_space, pivoted_columns, strong_components
 from .task_coordinates import COORDINATES, TaskCoordinates
@@ -175,7 +175,8 @@ def build_tree(description: RobotDescription, source: str) -> tuple[pin.Model, l
         DescriptionError: Pinocchio cannot build the tree.
     """
     try:
-        model = substitute_joints(pin.buildModelFromXML(description.urdf), description.substitutions, source)
+        model = open_missing_limits(substitute_joints(pin.buildModelFromXML(description.urdf),
+                                                      description.substitutions, source), description.joints)
     except (RuntimeError, ValueError) as error:
         raise DescriptionError(f"Pinocchio could not build the tree: {error}", file=source) from None
     return model, [LoopConstraint(spec, model, (1 + 2 * i, 2 + 2 * i)) for i, spec in enumerate(description.loops)]

@@ -10,6 +10,7 @@ parsers ignore these elements, so the file stays a valid URDF.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -261,24 +262,28 @@ def _read_joints(root: etree._Element, reader: _Reader) -> dict[str, JointSpec]:
     return joints
 
 
-def check_actuated_joint(description: RobotDescription, joint: str) -> None:
-    """Fail unless the actuated ``joint`` (revolute or prismatic) has position limits lower < upper
-    and a velocity limit > 0 in its ``<limit>``: URDF reads missing ones as 0, which is no limit.
+def check_actuated_limits(description: RobotDescription) -> None:
+    """Fail unless every actuated joint has a velocity limit > 0, and those whose stroke is used
+    have position limits: the redundant joints (their stroke bounds the smoothing and H3).
+    URDF reads a missing ``lower``/``upper`` as 0;
+    elsewhere a missing one means unbounded (see :func:`~redres.model.joint_substitution.open_missing_limits`).
 
     Raises:
         DescriptionError: Naming the joint and what its ``<limit>`` lacks.
     """
-    spec = description.joints.get(joint)
-    if spec is None or spec.type not in ("revolute", "prismatic"):
-        return  # not a joint of the URDF, or continuous: the model's own checks name it
     source = str(description.source) if description.source else "<string>"
-    if spec.lower is None or spec.upper is None:
-        missing = " and ".join(k for k, v in (("lower", spec.lower), ("upper", spec.upper)) if v is None)
-        raise DescriptionError(f"actuated joint {joint!r} needs position limits: its <limit> has no {missing} "
-                               "(URDF would read 0)", file=source, element=spec.where)
-    if not spec.velocity:
-        raise DescriptionError(f"actuated joint {joint!r} needs a velocity limit > 0 in its <limit>, found "
-                               f"{spec.velocity or 0:g}", file=source, element=spec.where)
+    redundant = set(description.redundant or [])
+    for actuator in description.actuators:
+        joint, spec = actuator.joint, description.joints.get(actuator.joint)
+        if spec is None or spec.type not in ("revolute", "prismatic"):
+            continue  # not a joint of the URDF, or continuous: the model's own checks name it
+        if joint in redundant and (spec.lower is None or spec.upper is None):
+            missing = " and ".join(k for k, v in (("lower", spec.lower), ("upper", spec.upper)) if v is None)
+            raise DescriptionError(f"redundant joint {joint!r} needs position limits: its <limit> has no {missing} "
+                                   "(URDF would read 0)", file=source, element=spec.where)
+        if not spec.velocity:
+            raise DescriptionError(f"actuated joint {joint!r} needs a velocity limit > 0 in its <limit>, found "
+                                   f"{spec.velocity or 0:g}", file=source, element=spec.where)
 
 
 def _read_side(element: etree._Element, side: str, reader: _Reader) -> CutSide:
@@ -410,8 +415,7 @@ def parse_urdf(text: str, source: Path | None = None, args: dict[str, str] | Non
         joints=_read_joints(root, reader),
     )
     _read_metadata(root, reader, description)
-    for actuator in description.actuators:
-        check_actuated_joint(description, actuator.joint)
+    check_actuated_limits(description)
     return description
 
 
@@ -563,13 +567,14 @@ def read_gepetto_sidecar(path: Path, description: RobotDescription) -> None:
         if kind not in GEPETTO_JOINT_TYPES:
             raise DescriptionError(f"{kind!r} for joint {joint!r}: expected one of {', '.join(GEPETTO_JOINT_TYPES)}",
                                    file=source, element="joint_type")
-        if joint not in description.joints:
-            raise DescriptionError(f"joint {joint!r} does not exist in the URDF", file=source, element="joint_name")
-    _make_fixed(description, [j for j, k in zip(joints, joint_types) if k == "FIXED"], source)
-    description.substitutions.update({j: k for j, k in zip(joints, joint_types) if k != "FIXED"})
+    present = [(j, k) for j, k in zip(joints, joint_types) if j in description.joints]
+    if len(present) < len(joints):  # Gepetto's loader passes over them: said, not silent
+        missing = [j for j in joints if j not in description.joints]
+        warnings.warn(f"{source}: joint_name {missing} name no joint of the URDF: not substituted", stacklevel=2)
+    _make_fixed(description, [j for j, k in present if k == "FIXED"], source)
+    description.substitutions.update({j: k for j, k in present if k != "FIXED"})
     for joint in _names_list(data, "name_mot", source):
         description.actuators.append(ActuatorSpec(joint=joint, name=f"{joint}_actuator"))
-        check_actuated_joint(description, joint)
     if "task_frame" in data:
         if not isinstance(data["task_frame"], str):
             raise DescriptionError(f"expected a frame name, found {data['task_frame']!r:.60}", file=source,
@@ -583,3 +588,4 @@ def read_gepetto_sidecar(path: Path, description: RobotDescription) -> None:
         raise DescriptionError(f"expected a mapping joint: value, found {home!r:.60}", file=source, element="home")
     for joint, value in home.items():
         description.home[str(joint)] = number(value, f"{source}: home: {joint}", DescriptionError)
+    check_actuated_limits(description)

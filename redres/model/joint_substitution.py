@@ -7,14 +7,22 @@ the Pinocchio tree built from the URDF, which cannot spell these joints.
   child body and its frames ride on the second.
 - ``FIXED`` is applied to the URDF text already (the joint is frozen at 0, as Gepetto's
   loader does through ``buildReducedModel`` at the neutral configuration).
+
+Also :func:`open_missing_limits`: a ``<limit>`` without ``lower`` or ``upper`` leaves that side
+unbounded, where URDF (and so Pinocchio) reads 0.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from ..exceptions import DescriptionError
+
+if TYPE_CHECKING:
+    from .description import JointSpec
 
 _REVOLUTE = {"X": pin.JointModelRX, "Y": pin.JointModelRY, "Z": pin.JointModelRZ}
 
@@ -73,3 +81,22 @@ def substitute_joints(model: pin.Model, substitutions: dict[str, str], source: s
         result.addFrame(pin.Frame(frame.name, carrier[frame.parentJoint], result.getFrameId(parent_name),
                                   frame.placement, frame.type, frame.inertia), False)
     return result
+
+
+def open_missing_limits(model: pin.Model, joints: dict[str, JointSpec]) -> pin.Model:
+    """``model`` with -inf / +inf for the position limits its URDF joints do not give (in place).
+
+    Gepetto's robots give their joints ``<limit effort velocity>`` only, which URDF reads as
+    [0, 0]; the joints that need a stroke are checked to have one when the description is read.
+    """
+    for name, spec in joints.items():
+        if spec.type not in ("revolute", "prismatic") or not model.existJointName(name):
+            continue
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq != 1:
+            continue  # substituted (spherical)
+        if spec.lower is None:
+            model.lowerPositionLimit[joint.idx_q] = -np.inf
+        if spec.upper is None:
+            model.upperPositionLimit[joint.idx_q] = np.inf
+    return model
