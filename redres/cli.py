@@ -12,6 +12,7 @@ import json
 import os
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -334,6 +335,11 @@ def _one_line(error: BaseException) -> str:
     return " ".join(str(error).split())
 
 
+def _warn_in_one_line(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings on the command line: ``redres: warning: ...``, one line, no source line."""
+    print(f"redres: warning: {_one_line(message)}", file=sys.stderr if file is None else file)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status.
 
@@ -343,6 +349,7 @@ def main(argv: list[str] | None = None) -> int:
     ends quietly.
     """
     args = build_parser().parse_args(argv)
+    warnings.showwarning = _warn_in_one_line
     try:
         args.run(args)
         sys.stdout.flush()

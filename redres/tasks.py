@@ -129,12 +129,12 @@ def task_from_toml(path: str | Path, dt: float | None = None) -> Task:
     if not isinstance(name, str):
         raise ConfigError(f"{source}: name: expected a string, found {name!r:.60}")
     poses = _poses(_field(data, "poses", source), coordinates, source)
-    durations = _number_list(_field(data, "durations", source), "durations", source)
-    if len(durations) != len(poses) - 1:
+    listed = _number_list(_field(data, "durations", source), "durations", source)
+    if len(listed) != len(poses) - 1:
         raise ConfigError(f"{source}: durations: expected {len(poses) - 1} values, one per segment, "
-                          f"found {len(durations)}")
+                          f"found {len(listed)}")
     durations = np.array([number(d, f"{source}: durations[{i}]", ConfigError, positive=True)
-                          for i, d in enumerate(durations)])
+                          for i, d in enumerate(listed)])
     samples = durations.sum() / step + 1
     if samples > MAX_SAMPLES:
         raise ConfigError(f"{source}: dt = {step:g} s over {durations.sum():g} s would need {samples:.3g} "
@@ -159,7 +159,8 @@ def task_from_csv(path: str | Path) -> Task:
     except csv.Error as error:
         raise ConfigError(f"{source}: not a valid CSV file ({error})") from None
     if not rows or not rows[0] or rows[0][0].strip() != CSV_TASK_TIME_COLUMN:
-        raise ConfigError(f"{source}: line 1: expected a header 't,<coordinates>', found {rows[0] if rows else []!r:.60}")
+        found = rows[0] if rows else []
+        raise ConfigError(f"{source}: line 1: expected a header 't,<coordinates>', found {found!r:.60}")
     coordinates = tuple(c.strip() for c in rows[0][1:])
     if not coordinates or not all(coordinates) or len(set(coordinates)) != len(coordinates):
         raise ConfigError(f"{source}: line 1: expected distinct coordinate names after 't', found {rows[0]!r:.60}")

@@ -16,6 +16,7 @@ import numpy as np
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_validation_plan import make_plan
 
 import redres
 from redres.exceptions import RedresError
@@ -25,8 +26,6 @@ from redres.model.loading import bundled_robots
 from redres.planning.config import load_config
 from redres.planning.plan_file import Plan
 from redres.tasks import load_task
-
-from test_validation_plan import make_plan
 
 FUZZ = settings(max_examples=40, deadline=timedelta(seconds=10), derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])

@@ -102,6 +102,6 @@ def test_the_variant_used_is_recorded(short_plan, tmp_path):
 
 def test_q_names_must_match_the_columns(short_plan, tmp_path):
     broken = Plan(**{**short_plan.__dict__, "q_names": short_plan.q_names[:-1]})
-    with pytest.raises(PlanFileError, match="11 q_names for the 12 columns of q"):
+    with pytest.raises(PlanFileError, match="q: 12 columns, but 11 q_names"):
         broken.save(tmp_path / "plan.npz")
     assert not list(tmp_path.iterdir())

@@ -7,6 +7,7 @@ import shutil
 
 import numpy as np
 import pytest
+from conftest import load_variant
 
 import redres
 from redres import cli
@@ -16,8 +17,6 @@ from redres.model.description import expand_xacro, read_description
 from redres.model.loading import bundled_robots
 from redres.planning.config import load_config
 from redres.tasks import load_task
-
-from conftest import load_variant
 
 FIVE_BAR_TASK = 'coordinates = ["x", "y"]\ndt = 0.01\nposes = [[0.0, 0.25], [0.01, 0.26]]\ndurations = [0.1]\n'
 BINARY = bytes(range(256)) * 4
@@ -170,7 +169,8 @@ def _replace_limit(urdf: str, joint: str, replacement: str) -> str:
 @pytest.mark.parametrize("joint, replacement, fragments", [
     ("zeta_1", '<limit lower="0.1" upper="0.1" effort="1" velocity="1"/>',
      ["zeta_1", "lower = 0.1 is not below upper = 0.1", "type='fixed'"]),
-    ("beta_2", '<limit lower="1" upper="-1" effort="1" velocity="1"/>', ["beta_2", "lower = 1 is not below upper = -1"]),
+    ("beta_2", '<limit lower="1" upper="-1" effort="1" velocity="1"/>',
+     ["beta_2", "lower = 1 is not below upper = -1"]),
     ("zeta_2", '<limit lower="-0.2" upper="0.2" effort="1" velocity="0"/>',
      ["actuated joint 'zeta_2' needs a velocity limit > 0", "found 0"]),
     ("zeta_1", '<limit effort="1" velocity="1"/>',

@@ -68,3 +68,16 @@ def test_ctrl_c_at_any_moment_is_one_line_and_130(tmp_path, delay):
     stdout, stderr = process.communicate(timeout=120)
     assert process.returncode == 130, stderr
     assert stderr == "redres: interrupted\n"
+
+
+def test_warnings_are_one_line(capsys, monkeypatch):
+    import warnings
+
+    monkeypatch.setattr(warnings, "showwarning", warnings.showwarning)  # restored after the test
+
+    def warns(args):
+        warnings.warn("a joint_name names\nno joint", UserWarning, stacklevel=2)
+
+    monkeypatch.setattr(cli, "_command_inspect", warns)
+    assert cli.main(["inspect", "3prrr"]) == 0
+    assert capsys.readouterr().err == "redres: warning: a joint_name names no joint\n"

@@ -197,7 +197,8 @@ def test_untrusted_xacro_is_not_expanded(tmp_path, capsys):
                     f'<link name="base_$(eval 1 + 1)_${{x}}"/></robot>')
     status = cli.main(["inspect", str(path)])
     stderr = capsys.readouterr().err
-    assert status == 2 and stderr.count("\n") == 1 and "--trust-xacro" in stderr and "a xacro file is a program" in stderr
+    assert status == 2 and stderr.count("\n") == 1
+    assert "--trust-xacro" in stderr and "a xacro file is a program" in stderr
     with pytest.raises(DescriptionError, match="trust_xacro=True"):
         redres.load(path)
     assert not marker.exists()

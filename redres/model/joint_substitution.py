@@ -58,8 +58,8 @@ def substitute_joints(model: pin.Model, substitutions: dict[str, str], source: s
     for joint_id in range(1, model.njoints):
         name = model.names[joint_id]
         parent, placement = carrier[model.parents[joint_id]], model.jointPlacements[joint_id]
-        kind = substitutions.get(name)
-        if kind is None:
+        kind = substitutions.get(name, "")
+        if not kind:
             added = [result.addJoint(parent, model.joints[joint_id], placement, name, *_limits(model, joint_id))]
         elif kind == "SPHERICAL":
             added = [result.addJoint(parent, pin.JointModelSpherical(), placement, name)]

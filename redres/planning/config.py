@@ -40,9 +40,8 @@ from ..exceptions import ConfigError
 from ..formats import CONFIG_SECTIONS, first_unknown, unknown_key_message
 from ..validate import number, number_or_list
 
-
-SMOOTHING_KEYS = tuple(k for k in CONFIG_SECTIONS["smoothing"] if k != "method")
-LIMIT_KEYS = CONFIG_SECTIONS["limits"]
+SMOOTHING_KEYS = tuple(k for k in CONFIG_SECTIONS["smoothing"] or () if k != "method")
+LIMIT_KEYS = CONFIG_SECTIONS["limits"] or ()
 METHODS = ("ddp", "banded", "qp")
 
 
@@ -94,9 +93,10 @@ def _table(data: dict, key: str, source: str) -> dict:
 
 
 def _known(table: dict, section: str, source: str) -> None:
-    unknown = first_unknown(table, CONFIG_SECTIONS[section])
+    known = CONFIG_SECTIONS[section] or ()
+    unknown = first_unknown(table, known)
     if unknown is not None:
-        raise ConfigError(f"{source}: [{section}] {unknown_key_message(unknown, CONFIG_SECTIONS[section])}")
+        raise ConfigError(f"{source}: [{section}] {unknown_key_message(unknown, known)}")
 
 
 def load_config(path: str | Path) -> PlanningConfig:

@@ -32,7 +32,7 @@ if TYPE_CHECKING:
 try:
     import fcntl
 except ImportError:  # pragma: no cover: Windows
-    fcntl = None
+    fcntl = None  # type: ignore[assignment]
 
 FORMAT = "redres-plan"
 FORMAT_VERSION = 2
@@ -135,7 +135,7 @@ class Plan:
             raise PlanFileError(f"{path}: meta: expected a JSON object, found a {type(meta).__name__}")
         if meta.get("format") != FORMAT:
             raise PlanFileError(f"{path}: meta does not say format={FORMAT!r}")
-        values = {name: contents[name] for name in names}
+        values: dict[str, Any] = {name: contents[name] for name in names}
         for name in _NAME_LISTS:
             if values[name].dtype.kind not in "US" or values[name].ndim != 1:
                 raise PlanFileError(f"{path}: {name}: expected a list of names")
