@@ -10,7 +10,7 @@ _EXPORTS = {"Plan": ".planning", "RedresError": ".exceptions", "RobotModel": ".m
             "bundled_robots": ".model", "load": ".model", "load_task": ".tasks", "plan": ".planning",
             "smooth": ".smoothing"}
 """Public names and the module each comes from: imported on first use, so that ``redres``'s
-console entry point can install its Ctrl-C handling before Pinocchio and numba load."""
+console entry point can install its Ctrl-C handling before Pinocchio and the compiled kernels load."""
 
 __all__ = sorted(["__version__", *_EXPORTS])
 

@@ -1,5 +1,5 @@
 """The ``redres`` console entry point: Ctrl-C ends with one line and status 130 at any moment,
-the heavy imports (Pinocchio, numba) included, since this module imports nothing heavy first."""
+the heavy imports (Pinocchio, SciPy, the compiled kernels) included, since this module imports nothing heavy first."""
 
 from __future__ import annotations
 

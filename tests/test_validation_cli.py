@@ -57,7 +57,7 @@ def test_a_closed_pipe_ends_quietly():
 @pytest.mark.skipif(not REDRES.exists(), reason="the console script is not installed")
 @pytest.mark.parametrize("delay", [0.3, 1.0, 2.0, 4.0])
 def test_ctrl_c_at_any_moment_is_one_line_and_130(tmp_path, delay):
-    """Interrupted during the imports (Pinocchio, numba), the load or the plan: one line, status 130."""
+    """Interrupted during the imports (Pinocchio, SciPy), the load or the plan: one line, status 130."""
     task = tmp_path / "long.toml"  # the bundled task at a fine step: a plan of many seconds
     task.write_text(bundled_robots()["3prrr"].parent.joinpath("tasks", "pick_and_place.toml").read_text()
                     .replace("dt = 0.002", "dt = 0.0002"))
