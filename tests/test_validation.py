@@ -7,7 +7,7 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import load_variant
+from bundled import load_variant
 
 import redres
 from redres import cli
