@@ -19,6 +19,7 @@ from .exceptions import ConfigError
 from .formats import CSV_TASK_TIME_COLUMN, TASK_TOML_KEYS, first_unknown, unknown_key_message
 from .validate import MAX_SAMPLES, number
 
+
 @dataclass(frozen=True)
 class Task:
     """A sampled end-effector trajectory.

@@ -18,8 +18,14 @@ import numpy as np
 from lxml import etree
 
 from ..exceptions import DescriptionError
-from ..formats import (GEPETTO_JOINT_TYPES, GEPETTO_LOOP_TYPES, REDRES_ELEMENTS, ROBOT_YAML_KEYS,
-                       first_unknown, unknown_key_message)
+from ..formats import (
+    GEPETTO_JOINT_TYPES,
+    GEPETTO_LOOP_TYPES,
+    REDRES_ELEMENTS,
+    ROBOT_YAML_KEYS,
+    first_unknown,
+    unknown_key_message,
+)
 from ..validate import number
 from .xacro_cache import cached_expansion
 

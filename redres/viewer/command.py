@@ -58,7 +58,7 @@ def _robots(args: argparse.Namespace, plans: list[tuple[str, Plan]]) -> list:
 
     def robot(variant: str | None):
         if variant not in loaded:
-            loaded[variant] = load(args.robot, **({"variant": variant} if variant else {}))
+            loaded[variant] = load(args.robot, variant=variant) if variant else load(args.robot)
         return loaded[variant]
 
     if not plans:
