@@ -81,3 +81,60 @@ def test_closing_the_loops_alone(monkeypatch) -> None:
     np.testing.assert_allclose(q, q_ref, atol=1e-10)
     np.testing.assert_array_equal(robot.actuated(q), actuated)
     assert np.abs(robot.loop_residual(q)).max() < 1e-11
+
+
+def test_newton_turns_a_spherical_joint_onto_its_closed_form_root() -> None:
+    """A prismatic joint (held) carrying a spherical one whose frame points (1, 0, 0) and (0, 1, 0)
+    must meet two world points placed by a known rotation R*: the compiled Newton steps on the
+    quaternion (q = (x, y, z, w)) and ends at R* itself, the quaternion of unit norm."""
+    import pinocchio as pin
+
+    from redres.model import closure_kernels
+    from redres.model.tree_kinematics import TreeKinematics
+
+    model = pin.Model()
+    slide = model.addJoint(0, pin.JointModelPrismaticUnaligned(np.array([0.6, 0.0, 0.8])),
+                           pin.SE3(pin.rpy.rpyToMatrix(0.3, 0.1, -0.2), np.array([0.1, 0.2, 0.3])), "slide")
+    ball = model.addJoint(slide, pin.JointModelSpherical(), pin.SE3(pin.rpy.rpyToMatrix(-0.4, 0.2, 0.5),
+                                                                     np.array([0.0, 0.1, 0.2])), "ball")
+    q_star = pin.normalize(model, np.r_[0.25, np.random.default_rng(3).standard_normal(4)])
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q_star)
+    world = data.oMi[ball]
+    frames = []
+    for k, point in enumerate(np.eye(3)[:2]):
+        frames.append(model.addFrame(pin.Frame(f"on_ball_{k}", ball, pin.SE3(np.eye(3), point), pin.FrameType.OP_FRAME)))
+        frames.append(model.addFrame(pin.Frame(f"fixed_{k}", 0, pin.SE3(np.eye(3), world.act(point)),
+                                               pin.FrameType.OP_FRAME)))
+    tree = TreeKinematics(model, frames)
+    assert tree.vectorized
+    rng = np.random.default_rng(4)
+    start = np.array([pin.integrate(model, q_star, np.r_[0.0, 0.2 * rng.standard_normal(3)]) for _ in range(6)])
+    child, parent, component = (np.array(rows, dtype=np.intp) for rows in ([0, 0, 2], [1, 1, 3], [1, 2, 2]))
+    free = np.array([1, 2, 3], dtype=np.intp)
+    solved, converged, matrices, _ = closure_kernels.newton(
+        start, np.zeros((len(start), 0)), free, *tree.configuration_layout, tree.state_arguments,
+        len(frames) * 6 * model.nv, child, parent, component, np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool),
+        1e-12, 1e-6, 10.0, 30)
+    assert converged.all()
+    np.testing.assert_array_equal(solved[:, 0], start[:, 0])  # the slide is not solved for
+    np.testing.assert_allclose(np.linalg.norm(solved[:, 1:], axis=1), 1.0, rtol=0, atol=1e-15)
+    for q in solved:
+        pin.forwardKinematics(model, data, q)
+        np.testing.assert_allclose(data.oMi[ball].rotation, world.rotation, rtol=0, atol=1e-10)
+    expected = np.array(newton_matrix(tree, solved, child, parent, component))
+    np.testing.assert_allclose(matrices, expected, rtol=0, atol=1e-5)  # at the last evaluation: a step < 1e-6 off
+
+
+def newton_matrix(tree, q: np.ndarray, child: np.ndarray, parent: np.ndarray, component: np.ndarray) -> list:
+    """The loop rows' Jacobian (free columns 1-3) at each q, from Pinocchio's frame Jacobians."""
+    import pinocchio as pin
+
+    data = tree.model.createData()
+    matrices = []
+    for configuration in q:
+        pin.computeJointJacobians(tree.model, data, configuration)
+        pin.updateFramePlacements(tree.model, data)
+        jacobians = [pin.getFrameJacobian(tree.model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in tree.frames]
+        matrices.append([jacobians[i][k, 1:] - jacobians[j][k, 1:] for i, j, k in zip(child, parent, component)])
+    return matrices

@@ -54,6 +54,25 @@ CONTINUOUS_URDF = (SPATIAL_URDF.replace('name="r2" type="revolute"', 'name="r2" 
 (Pinocchio's RUBX), one not (RevoluteUnboundedUnaligned)."""
 
 
+def _spherical_tree() -> pin.Model:
+    """The spatial tree with its r2 and rb1 joints made spherical (Pinocchio's URDF parser gives none),
+    a third spherical joint at the end of the chain and a frame on each joint."""
+    urdf = pin.buildModelFromXML(SPATIAL_URDF)
+    model, ids = pin.Model(), {0: 0}
+    for i in range(1, urdf.njoints):
+        name = urdf.names[i]
+        joint = pin.JointModelSpherical() if name in ("r2", "rb1") else urdf.joints[i]
+        ids[i] = model.addJoint(ids[urdf.parents[i]], joint, urdf.jointPlacements[i], name)
+    rotation = pin.rpy.rpyToMatrix(0.2, -0.4, 0.9)
+    end = model.addJoint(ids[urdf.getJointId("r3")], pin.JointModelSpherical(),
+                         pin.SE3(rotation, np.array([0.1, -0.2, 0.15])), "s3")
+    frames = [(name, j, pin.SE3(pin.rpy.rpyToMatrix(0.1 * j, 0.3, -0.2), np.array([0.05 * j, 0.1, -0.07])))
+              for j, name in enumerate(model.names) if j]
+    for name, j, placement in frames + [("tool", end, pin.SE3(rotation.T, np.array([0.3, 0.1, -0.2])))]:
+        model.addFrame(pin.Frame(f"{name}_frame", j, placement, pin.FrameType.OP_FRAME))
+    return model
+
+
 def _robot_data(path: str) -> str:
     """A URDF shipped by example-robot-data (its data; the Python loaders are a separate package)."""
     try:
@@ -77,6 +96,9 @@ def _model(name: str) -> tuple[pin.Model, np.ndarray]:
     elif name == "spatial continuous":
         model = pin.buildModelFromXML(CONTINUOUS_URDF)
         assert {"JointModelRUBX", "JointModelRevoluteUnboundedUnaligned"} <= {j.shortname() for j in model.joints}
+    elif name == "spatial spherical":
+        model = _spherical_tree()
+        assert [j.shortname() for j in model.joints].count("JointModelSpherical") == 3
     elif name == "spatial free-flyer":
         model = pin.buildModelFromXML(SPATIAL_URDF, pin.JointModelFreeFlyer())
     elif name == "solo12":
@@ -97,7 +119,7 @@ def _assert_close(actual: np.ndarray, expected: np.ndarray, tolerance: float = 1
     np.testing.assert_allclose(actual, expected, rtol=0, atol=tolerance * max(1.0, np.abs(expected).max()))
 
 
-NATIVE = ["3PRRR", "spatial", "spatial continuous", "ur5", "panda"]
+NATIVE = ["3PRRR", "spatial", "spatial continuous", "spatial spherical", "ur5", "panda"]
 FALLBACK = ["spatial free-flyer", "solo12"]
 
 
@@ -139,7 +161,7 @@ def test_frame_subset_keeps_order() -> None:
     np.testing.assert_array_equal(subset.jacobians, full.jacobians[:, frames])
 
 
-@pytest.mark.parametrize("name", ["spatial", "spatial free-flyer"])
+@pytest.mark.parametrize("name", ["spatial", "spatial spherical", "spatial free-flyer"])
 def test_variation_of_chosen_rows_only(name: str) -> None:
     model, center = _model(name)
     rng = np.random.default_rng(3)
@@ -152,7 +174,7 @@ def test_variation_of_chosen_rows_only(name: str) -> None:
     np.testing.assert_array_equal(rows, full[:, :, slots, components])
 
 
-@pytest.mark.parametrize("name", ["spatial", "spatial continuous", "3PRRR"])
+@pytest.mark.parametrize("name", ["spatial", "spatial continuous", "spatial spherical", "3PRRR"])
 def test_variation_is_time_derivative(name: str) -> None:
     model, center = _model(name)
     rng = np.random.default_rng(3)
@@ -166,6 +188,23 @@ def test_variation_is_time_derivative(name: str) -> None:
     difference = (kinematics.evaluate(np.array(ahead)).jacobians
                   - kinematics.evaluate(np.array(behind)).jacobians) / (2 * eps)
     _assert_close(variation, difference, 1e-6)
+
+
+@pytest.mark.parametrize("name", ["spatial continuous", "spatial spherical"])
+def test_configurations_move_as_pinocchio_moves_them(name: str) -> None:
+    """integrate and difference against Pinocchio's, steps of any size (up to half a turn back)."""
+    model, center = _model(name)
+    rng = np.random.default_rng(5)
+    kinematics = TreeKinematics(model, [0])
+    q = _configurations(model, center, 12, rng)
+    velocity = 1.5 * rng.standard_normal((12, model.nv))
+    velocity[0] = 0.0
+    if name == "spatial spherical":
+        velocity[1] *= 1e-9  # exp3 and log3 near zero (Pinocchio's SO(2) difference rounds such angles to 0)
+    moved = kinematics.integrate(q, velocity)
+    _assert_close(moved, np.array([pin.integrate(model, a, b) for a, b in zip(q, velocity)]), 1e-14)
+    _assert_close(kinematics.difference(q, moved), np.array([pin.difference(model, a, b) for a, b in zip(q, moved)]),
+                  1e-12)
 
 
 def test_rejects_bad_shapes() -> None:

@@ -12,7 +12,7 @@ which runs every other case in numpy. Built with the package (Cython).
 
 import numpy as np
 
-from libc.math cimport INFINITY, M_PI, atan2, cos, fmod, sin
+from libc.math cimport INFINITY, M_PI, atan2, cos, fmod, sin, sqrt
 
 from redres.model.map_kernels cimport solve_in_place
 from redres.model.tree_kernels cimport configuration_states, flags
@@ -92,8 +92,26 @@ cdef double _largest(const double[:] values) noexcept nogil:
     return largest
 
 
+cdef void _integrate_quaternion(double[:] q, Py_ssize_t i, double a, double b, double c) noexcept nogil:
+    """q[i:i + 4] (x, y, z, w) times exp3 of the local rotation vector (a, b, c) [rad], renormalised."""
+    cdef double angle = sqrt(a * a + b * b + c * c), half_sine, half_cosine, x, y, z, w, ex, ey, ez, ew, size
+    half_cosine = cos(0.5 * angle)
+    half_sine = sin(0.5 * angle) / angle if angle > 1e-12 else 0.5
+    ex, ey, ez, ew = a * half_sine, b * half_sine, c * half_sine, half_cosine
+    x, y, z, w = q[i], q[i + 1], q[i + 2], q[i + 3]
+    q[i] = w * ex + x * ew + y * ez - z * ey
+    q[i + 1] = w * ey - x * ez + y * ew + z * ex
+    q[i + 2] = w * ez + x * ey - y * ex + z * ew
+    q[i + 3] = w * ew - x * ex - y * ey - z * ez
+    size = sqrt(q[i] * q[i] + q[i + 1] * q[i + 1] + q[i + 2] * q[i + 2] + q[i + 3] * q[i + 3])
+    q[i] /= size
+    q[i + 1] /= size
+    q[i + 2] /= size
+    q[i + 3] /= size
+
+
 def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] free, const Py_ssize_t[:] entry,
-           unbounded, tuple tree, Py_ssize_t jacobian_size, const Py_ssize_t[:] child, const Py_ssize_t[:] parent,
+           const Py_ssize_t[:] layout, tuple tree, Py_ssize_t jacobian_size, const Py_ssize_t[:] child, const Py_ssize_t[:] parent,
            const Py_ssize_t[:] component, const Py_ssize_t[:] task_rows, angular, double tolerance,
            double accept_step, double largest_step, Py_ssize_t iterations):
     """Newton on the loop rows (and the task rows, if ``poses`` has columns) for the ``free`` entries of q.
@@ -102,8 +120,10 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
         q: Starting configurations (N, nq).
         poses: Task poses (N, m), or (N, 0) to close the loops alone.
         free: The velocity columns solved for; as many as the equations.
-        entry, unbounded: Per velocity column, its configuration entry and whether its joint is
-            an unbounded revolute one (q = (cos, sin), turned by the step).
+        entry, layout: Per velocity column, its configuration entry and its kind: 0 a vector
+            entry, 1 an unbounded revolute joint (q = (cos, sin), turned by the step), 2 the first
+            column of a spherical joint (its quaternion times exp3 of the three columns' step), 3
+            its other columns.
         tree: The arguments of :func:`~redres.model.tree_kernels.frame_states` after q, without
             ``jacobian_size``; jacobian_size: F * 6 * nv.
         child, parent, component, task_rows, angular: As for :func:`systems`.
@@ -120,7 +140,8 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
     cdef const Py_ssize_t[:] pair_frame = tree[8], pair_column = tree[9], fill_component = tree[10]
     cdef const Py_ssize_t[:] fill_pair = tree[11], fill_place = tree[12]
     cdef const unsigned char[:] revolute = flags(tree[2]), joint_unbounded = flags(tree[3])
-    cdef const unsigned char[:] is_angular = flags(angular), column_unbounded = flags(unbounded)
+    cdef const unsigned char[:] is_angular = flags(angular), spherical = flags(tree[13])
+    cdef const Py_ssize_t[:] column_axis = tree[14]
     cdef const double[:, :, :] constants = tree[4], frame_constants = tree[6]
     cdef Py_ssize_t count = q.shape[0], nv = entry.shape[0], size = free.shape[0], joints = parents.shape[0]
     cdef Py_ssize_t frames = frame_joint.shape[0], rows = child.shape[0] + task_rows.shape[0]
@@ -138,6 +159,7 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
     cdef double[:, :, ::1] matrices = matrices_array
     cdef double[::1] residual = np.empty(equations)
     cdef double[:, ::1] work = np.empty((size, size)), step = np.empty((size, 1))
+    cdef double[::1] full = np.zeros(nv)
     cdef double[:, ::1] joint_rotations = np.zeros((joints, 9)), joint_origins = np.zeros((joints, 3))
     cdef double[:, ::1] joint_axes = np.zeros((joints, 3)), positions = np.empty((frames, 3))
     cdef double[:, :, ::1] rotations = np.empty((frames, 3, 3))
@@ -155,7 +177,7 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
                 configuration_states(moved[n], parents, idx_q, revolute, joint_unbounded, constants, frame_joint,
                                      frame_constants, column_joint, pair_frame, pair_column, fill_component,
                                      fill_pair, fill_place, joint_rotations, joint_origins, joint_axes, positions,
-                                     rotations, jacobian, axes, origins)
+                                     rotations, jacobian, axes, origins, spherical, column_axis)
                 _fill_system(positions, rotations, jacobian_rows, poses[n], child, parent, component, task_rows,
                              is_angular, free, residual, matrices[n])
                 norms[n] = _largest(residual)
@@ -173,14 +195,20 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
                 if not largest <= largest_step:  # also NaN
                     continue
                 for c in range(size):
-                    i = entry[free[c]]
-                    if column_unbounded[free[c]]:
-                        cosine, sine = cos(step[c, 0]), sin(step[c, 0])
+                    full[free[c]] = step[c, 0]
+                for c in range(nv):
+                    i = entry[c]
+                    if layout[c] == 1:
+                        cosine, sine = cos(full[c]), sin(full[c])
                         first, second = moved[n, i], moved[n, i + 1]
                         moved[n, i] = cosine * first - sine * second
                         moved[n, i + 1] = sine * first + cosine * second
-                    else:
-                        moved[n, i] += step[c, 0]
+                    elif layout[c] == 2:
+                        _integrate_quaternion(moved[n], i, full[c], full[c + 1], full[c + 2])
+                    elif layout[c] == 0:
+                        moved[n, i] += full[c]
+                for c in range(size):
+                    full[free[c]] = 0.0
                 if largest < accept_step:
                     converged[n] = True
                 else:

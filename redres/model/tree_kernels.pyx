@@ -37,14 +37,18 @@ cdef void configuration_states(const double[:] q, const Py_ssize_t[:] parents, c
                                const Py_ssize_t[:] fill_place, double[:, ::1] joint_rotations,
                                double[:, ::1] joint_origins, double[:, ::1] joint_axes, double[:, ::1] positions,
                                double[:, :, ::1] rotations, double[::1] jacobian, double[:, ::1] axes,
-                               double[:, ::1] origins) noexcept nogil:
+                               double[:, ::1] origins, const unsigned char[:] spherical,
+                               const Py_ssize_t[:] column_axis) noexcept nogil:
     """One configuration's frame states (see :func:`frame_states`); ``joint_rotations`` (joints, 9),
     ``joint_origins`` and ``joint_axes`` (joints, 3) are scratch whose row 0 (the universe) holds
-    I, 0, 0. Only the ``fill_place`` entries of ``jacobian`` are written."""
+    I, 0, 0. Only the ``fill_place`` entries of ``jacobian`` are written. A spherical joint's
+    rotation is R_p R0 R(quaternion); its columns' axes are the columns ``column_axis`` of it."""
     cdef Py_ssize_t joints = parents.shape[0], frames = frame_joint.shape[0], nv = column_joint.shape[0]
     cdef Py_ssize_t i, r, col, s, e, k, pair, parent, joint, frame
-    cdef double angle, sine, versine, value
+    cdef double angle, sine, versine, value, x, y, z, w, scale
     cdef double moved[11]
+    cdef double local[9]
+    cdef double placed[9]
     cdef double offset[3]
     for i in range(1, joints):
         parent = parents[i]
@@ -62,9 +66,20 @@ cdef void configuration_states(const double[:] q, const Py_ssize_t[:] parents, c
                               + joint_rotations[parent, 3 * r + 1] * constants[i, col, 1]
                               + joint_rotations[parent, 3 * r + 2] * constants[i, col, 2])
             for col in range(3):
+                placed[3 * r + col] = moved[col]
                 joint_rotations[i, 3 * r + col] = moved[col] + sine * moved[3 + col] + versine * moved[6 + col]
             joint_axes[i, r] = moved[9]
             joint_origins[i, r] = joint_origins[parent, r] + moved[10] + (0.0 if revolute[i] else moved[9] * angle)
+        if spherical[i]:  # R_p R0 R(q), q = (x, y, z, w) normalised
+            x, y, z, w = q[idx_q[i]], q[idx_q[i] + 1], q[idx_q[i] + 2], q[idx_q[i] + 3]
+            scale = 2.0 / (x * x + y * y + z * z + w * w)
+            local[0], local[1], local[2] = 1.0 - scale * (y * y + z * z), scale * (x * y - z * w), scale * (x * z + y * w)
+            local[3], local[4], local[5] = scale * (x * y + z * w), 1.0 - scale * (x * x + z * z), scale * (y * z - x * w)
+            local[6], local[7], local[8] = scale * (x * z - y * w), scale * (y * z + x * w), 1.0 - scale * (x * x + y * y)
+            for r in range(3):
+                for col in range(3):
+                    joint_rotations[i, 3 * r + col] = (placed[3 * r] * local[col] + placed[3 * r + 1] * local[3 + col]
+                                                       + placed[3 * r + 2] * local[6 + col])
     for s in range(frames):
         joint = frame_joint[s]
         for r in range(3):
@@ -77,7 +92,10 @@ cdef void configuration_states(const double[:] q, const Py_ssize_t[:] parents, c
                                + joint_rotations[joint, 3 * r + 2] * frame_constants[s, 3, 2])
     for col in range(nv):
         for r in range(3):
-            axes[col, r] = joint_axes[column_joint[col], r]
+            if column_axis[col] < 0:
+                axes[col, r] = joint_axes[column_joint[col], r]
+            else:
+                axes[col, r] = joint_rotations[column_joint[col], 3 * r + column_axis[col]]
             origins[col, r] = joint_origins[column_joint[col], r]
     for e in range(fill_place.shape[0]):
         k, pair = fill_component[e], fill_pair[e]
@@ -98,7 +116,7 @@ def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssi
                  const double[:, :, :] frame_constants, const Py_ssize_t[:] column_joint,
                  const Py_ssize_t[:] pair_frame, const Py_ssize_t[:] pair_column,
                  const Py_ssize_t[:] fill_component, const Py_ssize_t[:] fill_pair, const Py_ssize_t[:] fill_place,
-                 Py_ssize_t jacobian_size):
+                 spherical, const Py_ssize_t[:] column_axis, Py_ssize_t jacobian_size):
     """Frame placements and LWA Jacobians at configurations q (N, nq).
 
     Args:
@@ -112,6 +130,10 @@ def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssi
         pair_frame, pair_column: (frame, supporting column) pairs.
         fill_component, fill_pair, fill_place: Jacobian entries to fill: row component 0-5, pair,
             and place in the flat (F * 6 * nv) Jacobian of a configuration.
+        spherical: Per joint, whether it is spherical (q a unit quaternion (x, y, z, w), three
+            revolute-like columns about its own frame's axes; its constants' axis is zero).
+        column_axis: Per velocity column, -1 (the joint's axis) or the axis k of a spherical
+            joint's frame.
 
     Returns:
         Frame positions (N, F, 3), rotations (N, F, 3, 3), Jacobians (N, F * 6 * nv), world axes
@@ -120,6 +142,7 @@ def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssi
     cdef Py_ssize_t count = q.shape[0], joints = parents.shape[0], frames = frame_joint.shape[0]
     cdef Py_ssize_t nv = column_joint.shape[0], n
     cdef const unsigned char[:] is_revolute = flags(revolute), is_unbounded = flags(unbounded)
+    cdef const unsigned char[:] is_spherical = flags(spherical)
     result = (np.empty((count, frames, 3)), np.empty((count, frames, 3, 3)), np.zeros((count, jacobian_size)),
               np.empty((count, nv, 3)), np.empty((count, nv, 3)))
     cdef double[:, :, ::1] positions = result[0], axes = result[3], origins = result[4]
@@ -133,13 +156,14 @@ def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssi
             configuration_states(q[n], parents, idx_q, is_revolute, is_unbounded, constants, frame_joint,
                                  frame_constants, column_joint, pair_frame, pair_column, fill_component, fill_pair,
                                  fill_place, joint_rotations, joint_origins, joint_axes, positions[n], rotations[n],
-                                 jacobians[n], axes[n], origins[n])
+                                 jacobians[n], axes[n], origins[n], is_spherical, column_axis)
     return result
 
 
 def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] axes, const double[:, :, :] origins,
                        const double[:, :, :] velocity, const Py_ssize_t[:] column_order,
-                       const Py_ssize_t[:] column_parent, column_revolute, const Py_ssize_t[:] frame_column,
+                       const Py_ssize_t[:] column_parent, const Py_ssize_t[:] column_body, column_revolute,
+                       const Py_ssize_t[:] frame_column,
                        const Py_ssize_t[:] pair_frame, const Py_ssize_t[:] pair_column,
                        const Py_ssize_t[:] source_component, const Py_ssize_t[:] source_pair,
                        const Py_ssize_t[:] place, Py_ssize_t size):
@@ -148,7 +172,8 @@ def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] ax
     Args:
         positions, axes, origins: From :func:`frame_states`.
         column_order, column_parent: The velocity columns, parents first, and each one's parent
-            column (nv: the universe, at rest).
+            column (nv: the universe, at rest); the columns of a spherical joint are a chain.
+        column_body: The column whose body each column's axis is fixed in (its joint's last).
         column_revolute: Whether each column's joint is revolute (nv,).
         frame_column: The column of each frame's joint (nv for the universe).
         source_component, source_pair, place: Entries to fill: component 0-5, (frame, column) pair
@@ -185,10 +210,13 @@ def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] ax
                         for r in range(3):
                             omega[col, r] = omega[parent, r]
                             linear[col, r] = linear[parent, r] + axis[r] * rate
-                    _cross_into(&turning[col, 0], &omega[col, 0], axis)
                     _cross_into(offset, &omega[col, 0], origin)
                     for r in range(3):
                         origin_velocity[col, r] = linear[col, r] + offset[r]
+                for col in range(nv):
+                    for r in range(3):
+                        axis[r] = axes[n, col, r]
+                    _cross_into(&turning[col, 0], &omega[column_body[col], 0], axis)
                 for e in range(place.shape[0]):
                     k, pair = source_component[e], source_pair[e]
                     col, frame = pair_column[pair], pair_frame[pair]

@@ -11,8 +11,11 @@ Omega_j the angular velocity of body j and v_f, v_oj the velocities of the point
 its time derivative is [(Omega_j x w_j) x (p_f - o_j) + w_j x (v_f - v_oj); Omega_j x w_j]
 (revolute) or [Omega_j x w_j; 0] (prismatic). The loops over configurations, joints and
 Jacobian entries are compiled (:mod:`~redres.model.tree_kernels`); this module builds their
-index arrays once per model. A model with any other joint type falls back to Pinocchio, one
-configuration at a time, with the same results.
+index arrays once per model. A spherical joint (q a unit quaternion (x, y, z, w), v the angular
+velocity in its own frame) is R_i = R_p R0 R(q) and has three revolute columns about the axes of
+R_i through its centre; their variations turn with the joint's body (its angular velocity after
+all three). A model with any other joint type falls back to Pinocchio, one configuration at a
+time, with the same results.
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ along an axis of their own frame: (revolute?, axis, unbounded?)."""
 _UNALIGNED = {"JointModelRevoluteUnaligned": (True, False), "JointModelPrismaticUnaligned": (False, False),
               "JointModelRevoluteUnboundedUnaligned": (True, True)}
 """The same along any axis: (revolute?, unbounded?)."""
+_SPHERICAL = "JointModelSpherical"
+"""q a unit quaternion (x, y, z, w), v the angular velocity [rad/s] in the joint's own frame."""
 
 
 def _skew(axis: np.ndarray) -> np.ndarray:
@@ -43,8 +48,10 @@ def _skew(axis: np.ndarray) -> np.ndarray:
 
 def _native_joint(joint: pin.JointModel) -> tuple[bool, np.ndarray, bool] | None:
     """(revolute?, unit axis in the joint frame, unbounded?) of a natively supported joint, None for
-    another type."""
+    another type; a spherical joint is revolute about each axis of its frame, given a zero axis."""
     name = joint.shortname()
+    if name == _SPHERICAL:
+        return True, np.zeros(3), False
     if name not in _UNALIGNED:
         return _ALIGNED.get(name)
     revolute, unbounded = _UNALIGNED[name]
@@ -52,6 +59,31 @@ def _native_joint(joint: pin.JointModel) -> tuple[bool, np.ndarray, bool] | None
     joint.calc(data, np.array([1.0, 0.0]) if unbounded else np.zeros(1))
     motion = np.array(data.S, dtype=float).ravel()
     return revolute, motion[3:] if revolute else motion[:3], unbounded
+
+
+def _quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products a b of quaternions (x, y, z, w), shape (N, 4)."""
+    x, y, z, w = a.T
+    bx, by, bz, bw = b.T
+    return np.column_stack([w * bx + x * bw + y * bz - z * by, w * by - x * bz + y * bw + z * bx,
+                            w * bz + x * by - y * bx + z * bw, w * bw - x * bx - y * by - z * bz])
+
+
+def _exp_quaternion(rotation: np.ndarray) -> np.ndarray:
+    """Unit quaternions (x, y, z, w) of rotation vectors [rad], shape (N, 3) -> (N, 4)."""
+    angle = np.linalg.norm(rotation, axis=1)
+    half_sine = np.where(angle > 1e-12, np.sin(0.5 * angle) / np.where(angle > 1e-12, angle, 1.0), 0.5)
+    return np.column_stack([rotation * half_sine[:, None], np.cos(0.5 * angle)])
+
+
+def _log_quaternion(quaternion: np.ndarray) -> np.ndarray:
+    """Rotation vectors [rad] in [0, pi] of unit quaternions (x, y, z, w), shape (N, 4) -> (N, 3)."""
+    quaternion = np.where(quaternion[:, 3:] < 0.0, -quaternion, quaternion)  # the shorter way round
+    vector, w = quaternion[:, :3], quaternion[:, 3]
+    sine = np.linalg.norm(vector, axis=1)
+    angle = 2.0 * np.arctan2(sine, w)
+    scale = np.where(sine > 1e-12, angle / np.where(sine > 1e-12, sine, 1.0), 2.0 / np.maximum(w, 1e-300))
+    return vector * scale[:, None]
 
 
 @dataclass(frozen=True)
@@ -111,13 +143,32 @@ class TreeKinematics:
             skew = _skew(axis)
             self._constants[i] = np.column_stack([rotation, rotation @ skew, rotation @ skew @ skew,
                                                   rotation @ axis, model.jointPlacements[i].translation]).T
-        # velocity column c belongs to joint column_joint[c]; the body of a joint moves with its parent's
-        self._column_joint = np.argsort([model.joints[i].idx_v for i in range(1, model.njoints)]) + 1
-        column_of = {int(j): c for c, j in enumerate(self._column_joint)}
+        # velocity column c belongs to joint column_joint[c]; a spherical joint's three columns turn about
+        # its frame's axes column_axis[c] (else -1) and form a chain; column_of[j]: joint j's last column
+        self._spherical = np.array([False] + [model.joints[i].shortname() == _SPHERICAL
+                                              for i in range(1, model.njoints)])
+        self._column_joint = np.zeros(model.nv, dtype=np.int64)
+        self._column_axis = np.full(model.nv, -1, dtype=np.int64)
+        self._layout = np.zeros(model.nv, dtype=np.int64)  # 0 vector, 1 (cos, sin), 2-3 a quaternion's columns
+        columns_of: dict[int, list[int]] = {0: []}
+        for i in range(1, model.njoints):
+            first = model.joints[i].idx_v
+            columns_of[i] = list(range(first, first + model.joints[i].nv))
+            self._column_joint[columns_of[i]] = i
+            if self._spherical[i]:
+                self._column_axis[columns_of[i]] = range(3)
+                self._layout[columns_of[i]] = (2, 3, 3)
+            elif self._unbounded[i]:
+                self._layout[first] = 1
+        column_of = {i: columns[-1] for i, columns in columns_of.items() if columns}
         column_of[0] = model.nv  # the universe, at rest
+        self._column_body = np.array([column_of[int(j)] for j in self._column_joint], dtype=np.int64)
         self._column_revolute = self._revolute[self._column_joint]
-        self._column_order = np.array([column_of[i] for i in range(1, model.njoints)], dtype=np.int64)  # parents first
-        self._column_parent = np.array([column_of[int(self._parents[j])] for j in self._column_joint], dtype=np.int64)
+        self._column_order = np.array([c for i in range(1, model.njoints) for c in columns_of[i]],
+                                      dtype=np.int64)  # parents first
+        self._column_parent = np.array([column_of[int(self._parents[self._column_joint[c]])]
+                                        if c == columns_of[int(self._column_joint[c])][0] else c - 1
+                                        for c in range(model.nv)], dtype=np.int64)
         # frames: their parent joints and the columns of their [R0 | t0] placements, (F, 4, 3)
         parent_joints = [model.frames[f].parentJoint for f in self.frames]
         self._frame_joint = np.array(parent_joints, dtype=np.int64)
@@ -126,7 +177,7 @@ class TreeKinematics:
                                                            model.frames[f].placement.translation]).T
                                           for f in self.frames]).reshape(len(self.frames), 4, 3)
         # the nonzero Jacobian columns, (frame slot, column) pairs
-        pairs = [(s, column_of[k]) for s, joint in enumerate(parent_joints) for k in model.supports[joint] if k]
+        pairs = [(s, c) for s, joint in enumerate(parent_joints) for k in model.supports[joint] for c in columns_of[k]]
         self._pair_frame, self._pair_column = np.array(pairs, dtype=np.int64).reshape(-1, 2).T.copy()
         # the Jacobian entries to fill: (component, pair) and their places in a flat (F, 6, nv)
         wanted = np.ones((len(self.frames), 6), dtype=bool) if rows is None else np.asarray(rows, dtype=bool)
@@ -135,14 +186,15 @@ class TreeKinematics:
             component, pair, (self._pair_frame[pair] * 6 + component) * model.nv + self._pair_column[pair]))
         self.state_arguments = (self._parents, self._idx_q, self._revolute, self._unbounded, self._constants,
                                 self._frame_joint, self._frame_constants, self._column_joint, self._pair_frame,
-                                self._pair_column, *self._fill)
+                                self._pair_column, *self._fill, self._spherical, self._column_axis)
         """The arguments of :func:`~redres.model.tree_kernels.frame_states` after q, but its last."""
 
     @property
     def configuration_layout(self) -> tuple[np.ndarray, np.ndarray]:
-        """For each velocity column, its (first) configuration entry and whether its joint is an
-        unbounded revolute one, q = (cos, sin); native trees only."""
-        return self._idx_q[self._column_joint], self._unbounded[self._column_joint]
+        """For each velocity column, its joint's first configuration entry and its kind: 0 a vector
+        entry, 1 an unbounded revolute joint's angle (q = (cos, sin)), 2 and 3 the first and the
+        other columns of a spherical joint (q a quaternion (x, y, z, w)); native trees only."""
+        return self._idx_q[self._column_joint], self._layout
 
     @property
     def vectorized(self) -> bool:
@@ -153,13 +205,18 @@ class TreeKinematics:
         """q (+) velocity for configurations (N, nq) and tangents (N, nv), as ``pin.integrate``."""
         if self.model.nq == self.model.nv:  # all joints 1-DOF: the configuration space is a vector space
             return q + velocity
-        if self._vectorized:  # 1-DOF and unbounded revolute joints: (cos, sin) turned by the angle
-            entry, unbounded = self.configuration_layout
+        if self._vectorized:  # (cos, sin) turned by the angle, a quaternion times exp3 of the step
+            entry, layout = self.configuration_layout
             moved = np.array(q, dtype=float)
-            moved[:, entry[~unbounded]] += velocity[:, ~unbounded]
+            vector, unbounded, spherical = layout == 0, layout == 1, np.flatnonzero(layout == 2)
+            moved[:, entry[vector]] += velocity[:, vector]
             first, angle = entry[unbounded], velocity[:, unbounded]
             cosine, sine, c, s = np.cos(angle), np.sin(angle), q[:, first], q[:, first + 1]
             moved[:, first], moved[:, first + 1] = c * cosine - s * sine, s * cosine + c * sine
+            for column in spherical:
+                at = entry[column]
+                moved[:, at:at + 4] = _quaternion_product(q[:, at:at + 4], _exp_quaternion(velocity[:, column:column + 3]))
+                moved[:, at:at + 4] /= np.linalg.norm(moved[:, at:at + 4], axis=1, keepdims=True)
             return moved
         return np.array([pin.integrate(self.model, a, b) for a, b in zip(q, velocity)]).reshape(np.shape(q))
 
@@ -167,13 +224,18 @@ class TreeKinematics:
         """The tangents (N, nv) that :meth:`integrate` takes configurations ``q`` to ``target`` (N, nq) with."""
         if self.model.nq == self.model.nv:
             return target - q
-        if self._vectorized:  # unbounded revolute joints: the angle from (c, s) to (c', s')
-            entry, unbounded = self.configuration_layout
+        if self._vectorized:  # the angle from (c, s) to (c', s'), log3 of a quaternion's relative rotation
+            entry, layout = self.configuration_layout
             tangent = np.empty((len(q), self.model.nv))
-            tangent[:, ~unbounded] = target[:, entry[~unbounded]] - q[:, entry[~unbounded]]
+            vector, unbounded = layout == 0, layout == 1
+            tangent[:, vector] = target[:, entry[vector]] - q[:, entry[vector]]
             first = entry[unbounded]
             c, s, c_to, s_to = q[:, first], q[:, first + 1], target[:, first], target[:, first + 1]
             tangent[:, unbounded] = np.arctan2(c * s_to - s * c_to, c * c_to + s * s_to)
+            for column in np.flatnonzero(layout == 2):
+                at = entry[column]
+                inverse = q[:, at:at + 4] * np.array([-1.0, -1.0, -1.0, 1.0])
+                tangent[:, column:column + 3] = _log_quaternion(_quaternion_product(inverse, target[:, at:at + 4]))
             return tangent
         return np.array([pin.difference(self.model, a, b) for a, b in zip(q, target)]).reshape(len(q), self.model.nv)
 
@@ -238,7 +300,7 @@ class TreeKinematics:
                    components: np.ndarray) -> np.ndarray:
         variation = tree_kernels.jacobian_variation(
             states.positions, states.joint_axes, states.joint_origins, np.ascontiguousarray(velocity),
-            self._column_order, self._column_parent, self._column_revolute, self._frame_column,
+            self._column_order, self._column_parent, self._column_body, self._column_revolute, self._frame_column,
             self._pair_frame, self._pair_column, *self._row_plan(slots, components), len(slots) * self.model.nv)
         return variation.reshape(velocity.shape[:2] + (len(slots), self.model.nv))
 
