@@ -468,7 +468,7 @@ def read_description(path: Path, trust_xacro: bool = False, task_frame: str | No
     """Read a URDF or xacro file, and its Gepetto sidecar ``robot.yaml`` if present.
 
     A plain URDF is parsed as XML only (no entity expansion, no network, nothing run). A xacro
-    file is a program and is expanded only if ``trust_xacro`` (the bundled robots are).
+    file is a program and is expanded only if ``trust_xacro`` or it is a bundled robot's.
 
     Args:
         path: The URDF or xacro file.
@@ -483,7 +483,9 @@ def read_description(path: Path, trust_xacro: bool = False, task_frame: str | No
     if not path.is_file():
         raise DescriptionError("no such file" if not path.exists() else "not a file", file=str(path))
     if path.name.endswith(".xacro"):
-        if not trust_xacro:
+        from .loading import robots_directory  # here: loading imports this module
+
+        if not (trust_xacro or robots_directory().resolve() in path.resolve().parents):
             raise DescriptionError(f"not expanded: {XACRO_TRUST_HINT}", file=str(path))
         text = expand_xacro(path, xacro_args)
     else:
