@@ -215,7 +215,8 @@ class TreeKinematics:
             moved[:, first], moved[:, first + 1] = c * cosine - s * sine, s * cosine + c * sine
             for column in spherical:
                 at = entry[column]
-                moved[:, at:at + 4] = _quaternion_product(q[:, at:at + 4], _exp_quaternion(velocity[:, column:column + 3]))
+                step = _exp_quaternion(velocity[:, column:column + 3])
+                moved[:, at:at + 4] = _quaternion_product(q[:, at:at + 4], step)
                 moved[:, at:at + 4] /= np.linalg.norm(moved[:, at:at + 4], axis=1, keepdims=True)
             return moved
         return np.array([pin.integrate(self.model, a, b) for a, b in zip(q, velocity)]).reshape(np.shape(q))
