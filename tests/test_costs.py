@@ -16,6 +16,8 @@ from bundled import VARIANTS, load_variant
 from reference import prrr_closed_form as cf
 
 REDUNDANT_VARIANTS = [v for v in VARIANTS if VARIANTS[v]]
+NEEDS_OPTIONS = {"clearance": "needs obstacles"}
+"""Costs that need options to apply (their gradients are checked in their own tests), and their error."""
 
 
 def _at(cost, robot, q):
@@ -60,6 +62,10 @@ def test_a_registered_cost_bears_its_registry_name(name):
 @pytest.mark.parametrize("name", COSTS.available())
 def test_gradient_matches_finite_differences(variant, name):
     robot = load_variant(variant)
+    if name in NEEDS_OPTIONS:  # a cost that does not apply without options says so at construction
+        with pytest.raises(ConfigError, match=NEEDS_OPTIONS[name]):
+            COSTS.get(name)(robot)
+        return
     cost = COSTS.get(name)(robot)
     for pose, zeta, q in _cases(robot, 8, seed=11):
         gradient = _at(cost, robot, q)[1]

@@ -1,6 +1,6 @@
 """Costs H(zeta) for redundancy resolution: the registry, the paper's H1-H3, weighted sums."""
 
-from . import jacobian_isotropy, joint_limit_margin, link_distance, manipulability, stroke_barrier  # noqa: F401
+from . import clearance, jacobian_isotropy, joint_limit_margin, link_distance, manipulability, stroke_barrier  # noqa: F401
 from .cost import COSTS, Cost, WeightedSum, build_cost
 from .point import KinematicPoints
 

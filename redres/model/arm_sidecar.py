@@ -42,15 +42,21 @@ _ROBOT_DATA = "example-robot-data:"
 REFERENCE_FRAME = "task_reference"
 
 
+def robot_data_share() -> Path | None:
+    """The ``share`` folder of example-robot-data (its URDFs' ``package://`` root), or None if not installed."""
+    try:
+        return Path(str(importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")))
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
 def _robot_data_file(relative: str, sidecar: Path) -> Path:
     """A file shipped by example-robot-data (its ``share/example-robot-data/robots`` data)."""
-    try:
-        root = importlib.metadata.distribution("example-robot-data").locate_file(
-            "cmeel.prefix/share/example-robot-data/robots")
-    except importlib.metadata.PackageNotFoundError:
+    share = robot_data_share()
+    if share is None:
         raise DescriptionError("this arm's URDF comes from example-robot-data, which is not installed: "
-                               "pip install redres[arms]", file=str(sidecar)) from None
-    return Path(str(root)) / relative
+                               "pip install redres[arms]", file=str(sidecar))
+    return share / "example-robot-data" / "robots" / relative
 
 
 def _strings(table: dict, key: str, sidecar: Path) -> list[str]:
