@@ -222,7 +222,9 @@ def _command_plan(args: argparse.Namespace) -> None:
     if args.plots:
         from .plots import plot_plan
 
-        for path in plot_plan(result, Path(args.plots), robot.actuated_units):
+        limits = {name: (float(robot.lower[i]), float(robot.upper[i]))
+                  for name, i in zip(robot.actuated_names, robot.actuated_q)}
+        for path in plot_plan(result, Path(args.plots), robot.actuated_units, limits, loops=bool(robot.loops)):
             print(f"  wrote {path}")
 
 

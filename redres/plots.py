@@ -69,12 +69,33 @@ def _redundant_panels(plan: Plan, units: Mapping[str, str]) -> Figure:
     return figure
 
 
-def plot_plan(plan: Plan, folder: Path, units: Mapping[str, str] | None = None) -> list[Path]:
+def limits_figure(plan: Plan, limits: Mapping[str, tuple[float, float]]) -> Figure:
+    """Each actuator's position within its limits, (q - lower) / (upper - lower), over time."""
+    figure, axis = plt.subplots(figsize=(8, 4))
+    for j, name in enumerate(plan.actuated_names):
+        lower, upper = limits.get(name, (-np.inf, np.inf))
+        if np.isfinite(lower) and np.isfinite(upper):  # a joint without limits is left out
+            axis.plot(plan.t, (plan.actuated[:, j] - lower) / (upper - lower), label=name)
+    for bound in (0.0, 1.0):
+        axis.axhline(bound, color="k", lw=0.8)
+    axis.set_ylabel("(q - lower) / (upper - lower)")
+    axis.set_xlabel("t [s]")
+    axis.legend(fontsize=7, ncol=2)
+    axis.set_title("actuators within their position limits (0: lower, 1: upper)")
+    return figure
+
+
+def plot_plan(plan: Plan, folder: Path, units: Mapping[str, str] | None = None,
+              limits: Mapping[str, tuple[float, float]] | None = None, loops: bool = True) -> list[Path]:
     """Write the plots of one plan into ``folder``; return their paths.
 
     Args:
         units: The unit of each actuated joint ("m" or "rad", e.g. from
             :attr:`RobotModel.actuated_units`); unknown ones are labelled "m or rad".
+        limits: Position limits (lower, upper) of actuated joints by name [m or rad]: adds
+            joint_limits.png.
+        loops: False for a robot without loops (a serial arm): its A is the identity, so the
+            type-II singularity plot is left out.
 
     Raises:
         RedresError: The folder cannot be created.
@@ -97,6 +118,10 @@ def plot_plan(plan: Plan, folder: Path, units: Mapping[str, str] | None = None) 
             axis.legend(fontsize=7)
     axes[0].set_title("inputs of all actuators")
     written.append(_save(figure, folder / "actuators.png"))
+    if limits:
+        written.append(_save(limits_figure(plan, limits), folder / "joint_limits.png"))
+    if not loops:
+        return written
     figure, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     axes[0].plot(plan.t, plan.type2)
     axes[0].set_ylabel("1 / cond(A)")

@@ -208,7 +208,7 @@ def test_command_line_plan_writes_plan_and_plots(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "det A changes sign 2 times" in result.stdout
     assert Plan.load(out).meta["variant"] == "3RRR"
-    assert {p.name for p in (tmp_path / "plots").iterdir()} == {"actuators.png", "singularity.png"}
+    assert {p.name for p in (tmp_path / "plots").iterdir()} == {"actuators.png", "joint_limits.png", "singularity.png"}
     assert zipfile.is_zipfile(out)
 
 

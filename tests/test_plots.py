@@ -10,7 +10,7 @@ import pytest
 
 import redres
 from redres.planning.compare import Comparison, singularity_grid
-from redres.plots import actuators_figure, path_figure, plot_comparison, zeta_figure
+from redres.plots import actuators_figure, limits_figure, path_figure, plot_comparison, zeta_figure
 from redres.tasks import Task, quintic_segments
 
 from bundled import load_variant
@@ -59,3 +59,20 @@ def test_singularity_grid_matches_the_inverse_kinematics_pose_by_pose() -> None:
             q = robot.inverse_kinematics([x, y, pose[2]], q_guess=robot.q_home, mode=robot.home_mode)
             a_matrix = robot.singularity_matrices(q)[0]
             assert grid[row, column] == pytest.approx(np.linalg.det(a_matrix), rel=1e-9)
+
+
+def test_an_arm_plan_plots_its_joint_limits_and_no_type2_singularity(tmp_path) -> None:
+    from redres.cli import main
+
+    assert main(["plan", "panda", "--out", str(tmp_path / "plan.npz"), "--plots", str(tmp_path / "plots")]) == 0
+    written = sorted(path.name for path in (tmp_path / "plots").iterdir())
+    # A = I for an arm: no singularity.png
+    assert written == ["actuators.png", "joint_limits.png", "redundant_joints.png"]
+    plan = redres.Plan.load(tmp_path / "plan.npz")
+    figure = limits_figure(plan, {"panda_joint7": (-2.8973, 2.8973)})  # the URDF's limits
+    line = figure.axes[0].lines[0]
+    # normalised by hand from the plan's own wrist angles: inside [0, 1], near the top at the end
+    expected = (plan.actuated[:, plan.actuated_names.index("panda_joint7")] + 2.8973) / (2 * 2.8973)
+    np.testing.assert_allclose(line.get_ydata(), expected)
+    assert 0.9 < expected.max() < 1.0
+    plt.close(figure)
