@@ -366,7 +366,8 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away: nothing more to say, to anyone
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
-    except Exception as error:  # noqa: BLE001: the last line of defence of the command line
+    # the last line of defence of the command line: any other exception is one line too
+    except Exception as error:  # noqa: BLE001
         if args.debug:
             raise
         kind = "out of memory" if isinstance(error, MemoryError) else f"unexpected {type(error).__name__}"
