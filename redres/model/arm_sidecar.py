@@ -23,7 +23,6 @@ vector stays far from its cut at pi.
 
 from __future__ import annotations
 
-import importlib.metadata
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +43,8 @@ REFERENCE_FRAME = "task_reference"
 
 def robot_data_share() -> Path | None:
     """The ``share`` folder of example-robot-data (its URDFs' ``package://`` root), or None if not installed."""
+    import importlib.metadata  # ~40 ms: only for the arms, not at every start of the command line
+
     try:
         return Path(str(importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")))
     except importlib.metadata.PackageNotFoundError:
