@@ -1,8 +1,8 @@
 """End-effector tasks: a trajectory of poses sampled at a fixed time step.
 
 From TOML (waypoint poses, segment durations, a quintic per segment with zero velocity
-and acceleration at each waypoint) or from CSV (sampled poses: a header ``t`` plus the
-task coordinates, uniform time step).
+and acceleration at each waypoint, per coordinate or along the straight line in SE(3)) or
+from CSV (sampled poses: a header ``t`` plus the task coordinates, uniform time step).
 """
 
 from __future__ import annotations
@@ -18,6 +18,10 @@ from ._toml import read_text, read_toml
 from .exceptions import ConfigError
 from .formats import CSV_TASK_TIME_COLUMN, TASK_TOML_KEYS, first_unknown, unknown_key_message
 from .validate import MAX_SAMPLES, number
+
+PROFILES = ("quintic", "se3_line")
+"""The blends between waypoints of a TOML task: quintics per coordinate, or straight lines in SE(3)."""
+SPATIAL_POSE = ("x", "y", "z", "rx", "ry", "rz")
 
 
 @dataclass(frozen=True)
@@ -73,6 +77,36 @@ def quintic_segments(poses: np.ndarray, durations: np.ndarray, dt: float) -> tup
     return np.concatenate(times), np.vstack(samples)
 
 
+def se3_line_segments(poses: np.ndarray, durations: np.ndarray, dt: float,
+                      coordinates: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Rest-to-rest straight lines in SE(3) between consecutive poses of ``x y z rx ry rz``, every ``dt``.
+
+    On segment k the position moves on the line p_k + s (p_k+1 - p_k) and the rotation on the
+    geodesic R_k exp3(s log3(R_k^T R_k+1)), R = exp3(r) of the rotation vectors r = (rx, ry, rz),
+    with the quintic time law s = 10 tau^3 - 15 tau^4 + 6 tau^5 of :func:`quintic_segments`;
+    each sample's rotation is given back as its rotation vector log3(R) (all relative to the
+    task's reference frame).
+
+    Returns:
+        Times (n+1,) [s] and poses (n+1, 6), columns in the order of ``coordinates``.
+
+    Raises:
+        ConfigError: If a duration is not a positive multiple of ``dt``.
+    """
+    from .model.task_coordinates import ANGULAR_COORDINATES, exp3, log3
+
+    time, linear = quintic_segments(poses, durations, dt)
+    progress = quintic_segments(np.arange(len(poses), dtype=float)[:, None], durations, dt)[1][:, 0]
+    segment = np.minimum(np.floor(progress).astype(int), len(poses) - 2)
+    blend = (progress - segment)[:, None]
+    columns = [coordinates.index(name) for name in ANGULAR_COORDINATES]
+    rotations = exp3(poses[:, columns])
+    steps = log3(np.swapaxes(rotations[:-1], 1, 2) @ rotations[1:])             # (segments, 3)
+    sampled = linear.copy()
+    sampled[:, columns] = log3(rotations[segment] @ exp3(blend * steps[segment]))
+    return time, sampled
+
+
 def _field(data: dict, key: str, source: str):
     if key not in data:
         raise ConfigError(f"{source}: missing field {key!r}")
@@ -124,8 +158,11 @@ def task_from_toml(path: str | Path, dt: float | None = None) -> Task:
     else:
         step = number(dt, "dt", ConfigError, positive=True)
     profile = data.get("profile", "quintic")
-    if profile != "quintic":
-        raise ConfigError(f"{source}: profile: {profile!r} is not supported (use 'quintic')")
+    if profile not in PROFILES:
+        raise ConfigError(f"{source}: profile: {profile!r} is not supported (use {' or '.join(map(repr, PROFILES))})")
+    if profile == "se3_line" and sorted(coordinates) != sorted(SPATIAL_POSE):
+        raise ConfigError(f"{source}: profile: 'se3_line' needs the coordinates {list(SPATIAL_POSE)} (in any order), "
+                          f"found {list(coordinates)}")
     name = data.get("name", Path(path).stem)
     if not isinstance(name, str):
         raise ConfigError(f"{source}: name: expected a string, found {name!r:.60}")
@@ -141,7 +178,8 @@ def task_from_toml(path: str | Path, dt: float | None = None) -> Task:
         raise ConfigError(f"{source}: dt = {step:g} s over {durations.sum():g} s would need {samples:.3g} "
                           f"samples; at most {MAX_SAMPLES:,} (a larger dt, or a shorter task)")
     try:
-        time, sampled = quintic_segments(poses, durations, step)
+        time, sampled = (quintic_segments(poses, durations, step) if profile == "quintic"
+                         else se3_line_segments(poses, durations, step, coordinates))
     except ConfigError as error:
         raise ConfigError(f"{source}: {error}") from None
     return Task(name, coordinates, time, sampled, step, source)

@@ -86,3 +86,39 @@ def test_bad_csv_names_the_line_and_the_field(tmp_path, text, message):
     path.write_text(text)
     with pytest.raises(ConfigError, match=message):
         load_task(path)
+
+
+def test_an_se3_line_follows_the_geodesic_by_pinocchios_exp3_and_log3(tmp_path):
+    """Position on the line, rotation R_a exp3(s log3(R_a^T R_b)), s the quintic of tau, as rotation vectors."""
+    import pinocchio as pin
+
+    poses = [[0.0, 0.0, 0.0, 0.3, -0.2, 0.1], [0.1, -0.05, 0.02, -0.4, 0.9, 1.2], [0.05, 0.0, 0.1, 1.5, 0.2, -0.8]]
+    path = tmp_path / "line.toml"
+    path.write_text('coordinates = ["rz", "x", "y", "z", "rx", "ry"]\ndt = 0.01\nprofile = "se3_line"\n'
+                    f"poses = {[[p[5], p[0], p[1], p[2], p[3], p[4]] for p in poses]}\ndurations = [0.5, 0.3]\n")
+    task = load_task(path)
+    assert task.time[-1] == pytest.approx(0.8) and len(task.time) == 81
+    for index, t in enumerate(task.time):
+        segment = 0 if t <= 0.5 + 1e-12 else 1
+        tau = (t - (0.0, 0.5)[segment]) / (0.5, 0.3)[segment]
+        s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        a, b = np.array(poses[segment]), np.array(poses[segment + 1])
+        rotation_a, rotation_b = pin.exp3(a[3:]), pin.exp3(b[3:])
+        rotation = rotation_a @ pin.exp3(s * pin.log3(rotation_a.T @ rotation_b))
+        expected = np.concatenate([a[:3] + s * (b[:3] - a[:3]), pin.log3(rotation)])
+        np.testing.assert_allclose(task.poses[index], expected[[5, 0, 1, 2, 3, 4]], atol=1e-12)
+    # the straight line differs from the quintic per coordinate where the rotation axis turns
+    quintic = load_task(_write(tmp_path / "q.toml", path.read_text().replace("se3_line", "quintic")))
+    assert np.abs(quintic.poses - task.poses).max() > 1e-2
+
+
+def test_an_se3_line_needs_a_spatial_pose(tmp_path):
+    path = _write(tmp_path / "planar.toml", 'coordinates = ["x", "y", "rz"]\ndt = 0.01\nprofile = "se3_line"\n'
+                  "poses = [[0, 0, 0], [0.1, 0, 0.2]]\ndurations = [0.1]\n")
+    with pytest.raises(ConfigError, match=r"planar.toml: profile: 'se3_line' needs the coordinates"):
+        load_task(path)
+
+
+def _write(path, text: str):
+    path.write_text(text)
+    return path

@@ -75,6 +75,18 @@ def log3(rotations: np.ndarray) -> np.ndarray:
     return theta
 
 
+def exp3(vectors: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of rotation vectors (..., 3) [rad] (Rodrigues' formula)."""
+    theta = np.asarray(vectors, dtype=float)
+    angle = np.linalg.norm(theta, axis=-1)[..., None, None]
+    small = angle < 1e-4
+    safe = np.where(small, 1.0, angle)
+    first = np.where(small, 1.0 - angle**2 / 6.0, np.sin(safe) / safe)                  # sin(phi)/phi
+    second = np.where(small, 0.5 - angle**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)     # (1 - cos(phi))/phi^2
+    cross = skew(theta)
+    return np.eye(3) + first * cross + second * cross @ cross
+
+
 def _c_and_derivative(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """c(phi) = 1/phi^2 - (1 + cos phi)/(2 phi sin phi) and c'(phi)/phi, for phi in [0, pi)."""
     small = angle < _SERIES
