@@ -58,9 +58,10 @@ def test_a_closed_pipe_ends_quietly():
 @pytest.mark.parametrize("delay", [0.3, 1.0, 2.0, 4.0])
 def test_ctrl_c_at_any_moment_is_one_line_and_130(tmp_path, delay):
     """Interrupted during the imports (Pinocchio, SciPy), the load or the plan: one line, status 130."""
-    task = tmp_path / "long.toml"  # the bundled task at a fine step: a plan of many seconds
+    task = tmp_path / "long.toml"  # the bundled task slowed down 5 times, at a fine step: 100000 samples,
     task.write_text(bundled_robots()["3prrr"].parent.joinpath("tasks", "pick_and_place.toml").read_text()
-                    .replace("dt = 0.002", "dt = 0.0002"))
+                    .replace("dt = 0.002", "dt = 0.0001")  # over 10 s of planning (4 s for 20000 samples
+                    .replace("durations = [1.0, 1.0]", "durations = [5.0, 5.0]"))  # on an idle machine)
     process = subprocess.Popen([str(REDRES), "plan", "3prrr", "--task", str(task), "--out", str(tmp_path / "p.npz")],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(delay)
