@@ -103,7 +103,8 @@ def test_newton_turns_a_spherical_joint_onto_its_closed_form_root() -> None:
     world = data.oMi[ball]
     frames = []
     for k, point in enumerate(np.eye(3)[:2]):
-        frames.append(model.addFrame(pin.Frame(f"on_ball_{k}", ball, pin.SE3(np.eye(3), point), pin.FrameType.OP_FRAME)))
+        frames.append(model.addFrame(pin.Frame(f"on_ball_{k}", ball, pin.SE3(np.eye(3), point),
+                                               pin.FrameType.OP_FRAME)))
         frames.append(model.addFrame(pin.Frame(f"fixed_{k}", 0, pin.SE3(np.eye(3), world.act(point)),
                                                pin.FrameType.OP_FRAME)))
     tree = TreeKinematics(model, frames)
@@ -138,3 +139,47 @@ def newton_matrix(tree, q: np.ndarray, child: np.ndarray, parent: np.ndarray, co
         jacobians = [pin.getFrameJacobian(tree.model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in tree.frames]
         matrices.append([jacobians[i][k, 1:] - jacobians[j][k, 1:] for i, j, k in zip(child, parent, component)])
     return matrices
+
+
+@pytest.mark.parametrize("kind", ["free-flyer", "planar"])
+def test_newton_places_a_free_body_at_its_closed_form_root(kind: str) -> None:
+    """A body on a free-flyer (q = (t, x, y, z, w)) or planar joint (q = (x, y, cos, sin)) whose
+    origin and unit points must meet world points placed by a known placement: the compiled Newton
+    steps by exp6 / SE(2)'s exp and ends at that placement."""
+    import pinocchio as pin
+
+    from redres.model import closure_kernels
+    from redres.model.tree_kinematics import TreeKinematics
+
+    model = pin.Model()
+    joint = pin.JointModelFreeFlyer() if kind == "free-flyer" else pin.JointModelPlanar()
+    body = model.addJoint(0, joint, pin.SE3(pin.rpy.rpyToMatrix(0.3, 0.1, -0.2), np.array([0.1, 0.2, 0.3])), "body")
+    rng = np.random.default_rng(5)
+    q_star = pin.integrate(model, pin.neutral(model), rng.standard_normal(model.nv))
+    data = model.createData()
+    pin.forwardKinematics(model, data, q_star)
+    world = data.oMi[body]
+    frames = []
+    for k, point in enumerate(np.vstack([np.zeros(3), np.eye(3)[:2]])):
+        frames.append(model.addFrame(pin.Frame(f"on_body_{k}", body, pin.SE3(np.eye(3), point),
+                                               pin.FrameType.OP_FRAME)))
+        frames.append(model.addFrame(pin.Frame(f"fixed_{k}", 0, pin.SE3(np.eye(3), world.act(point)),
+                                               pin.FrameType.OP_FRAME)))
+    tree = TreeKinematics(model, frames)
+    assert tree.vectorized
+    # rows (point, component): all of the origin and two then one of the unit points' (free-flyer);
+    # the planar joint's plane is spanned by the placement's first two axes, met by 3 rows
+    rows = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)] if kind == "free-flyer" else [(0, 0), (0, 1), (1, 2)]
+    child = np.array([2 * point for point, _ in rows], dtype=np.intp)
+    component = np.array([c for _, c in rows], dtype=np.intp)
+    start = np.array([pin.integrate(model, q_star, 0.2 * rng.standard_normal(model.nv)) for _ in range(6)])
+    solved, converged, _, _ = closure_kernels.newton(
+        start, np.zeros((len(start), 0)), np.arange(model.nv, dtype=np.intp), *tree.configuration_layout,
+        tree.state_arguments, len(frames) * 6 * model.nv, child, child + 1, component, np.zeros(0, dtype=np.intp),
+        np.zeros(0, dtype=bool), 1e-12, 1e-6, 10.0, 30)
+    assert converged.all()
+    for q in solved:
+        pin.forwardKinematics(model, data, q)
+        np.testing.assert_allclose(data.oMi[body].homogeneous, world.homogeneous, rtol=0, atol=1e-10)
+    unit = solved[:, 3:] if kind == "free-flyer" else solved[:, 2:]
+    np.testing.assert_allclose(np.linalg.norm(unit, axis=1), 1.0, rtol=0, atol=1e-15)

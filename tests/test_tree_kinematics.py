@@ -54,23 +54,28 @@ CONTINUOUS_URDF = (SPATIAL_URDF.replace('name="r2" type="revolute"', 'name="r2" 
 (Pinocchio's RUBX), one not (RevoluteUnboundedUnaligned)."""
 
 
-def _spherical_tree() -> pin.Model:
+def _spherical_tree(ball: type = pin.JointModelSpherical) -> pin.Model:
     """The spatial tree with its r2 and rb1 joints made spherical (Pinocchio's URDF parser gives none),
     a third spherical joint at the end of the chain and a frame on each joint."""
     urdf = pin.buildModelFromXML(SPATIAL_URDF)
     model, ids = pin.Model(), {0: 0}
     for i in range(1, urdf.njoints):
         name = urdf.names[i]
-        joint = pin.JointModelSpherical() if name in ("r2", "rb1") else urdf.joints[i]
+        joint = ball() if name in ("r2", "rb1") else urdf.joints[i]
         ids[i] = model.addJoint(ids[urdf.parents[i]], joint, urdf.jointPlacements[i], name)
     rotation = pin.rpy.rpyToMatrix(0.2, -0.4, 0.9)
-    end = model.addJoint(ids[urdf.getJointId("r3")], pin.JointModelSpherical(),
+    end = model.addJoint(ids[urdf.getJointId("r3")], ball(),
                          pin.SE3(rotation, np.array([0.1, -0.2, 0.15])), "s3")
     frames = [(name, j, pin.SE3(pin.rpy.rpyToMatrix(0.1 * j, 0.3, -0.2), np.array([0.05 * j, 0.1, -0.07])))
               for j, name in enumerate(model.names) if j]
     for name, j, placement in frames + [("tool", end, pin.SE3(rotation.T, np.array([0.3, 0.1, -0.2])))]:
         model.addFrame(pin.Frame(f"{name}_frame", j, placement, pin.FrameType.OP_FRAME))
     return model
+
+
+PLANAR_URDF = (SPATIAL_URDF.replace('name="p2" type="prismatic"', 'name="p2" type="planar"')
+               .replace('name="rb1" type="revolute"', 'name="rb1" type="planar"'))
+"""The spatial tree with two planar joints (q = (x, y, cos, sin)); loaded on a free-flyer."""
 
 
 def _robot_data(path: str) -> str:
@@ -99,6 +104,11 @@ def _model(name: str) -> tuple[pin.Model, np.ndarray]:
     elif name == "spatial spherical":
         model = _spherical_tree()
         assert [j.shortname() for j in model.joints].count("JointModelSpherical") == 3
+    elif name == "spatial ZYX":
+        model = _spherical_tree(pin.JointModelSphericalZYX)
+    elif name == "spatial planar":
+        model = pin.buildModelFromXML(PLANAR_URDF, pin.JointModelFreeFlyer())
+        assert [j.shortname() for j in model.joints].count("JointModelPlanar") == 2
     elif name == "spatial free-flyer":
         model = pin.buildModelFromXML(SPATIAL_URDF, pin.JointModelFreeFlyer())
     elif name == "solo12":
@@ -119,8 +129,9 @@ def _assert_close(actual: np.ndarray, expected: np.ndarray, tolerance: float = 1
     np.testing.assert_allclose(actual, expected, rtol=0, atol=tolerance * max(1.0, np.abs(expected).max()))
 
 
-NATIVE = ["3PRRR", "spatial", "spatial continuous", "spatial spherical", "ur5", "panda"]
-FALLBACK = ["spatial free-flyer", "solo12"]
+NATIVE = ["3PRRR", "spatial", "spatial continuous", "spatial spherical", "spatial free-flyer", "spatial planar",
+          "solo12", "ur5", "panda"]
+FALLBACK = ["spatial ZYX"]
 
 
 @pytest.mark.parametrize("name", NATIVE + FALLBACK)
@@ -174,7 +185,7 @@ def test_variation_of_chosen_rows_only(name: str) -> None:
     np.testing.assert_array_equal(rows, full[:, :, slots, components])
 
 
-@pytest.mark.parametrize("name", ["spatial", "spatial continuous", "spatial spherical", "3PRRR"])
+@pytest.mark.parametrize("name", ["spatial", "spatial continuous", "spatial spherical", "spatial planar", "3PRRR"])
 def test_variation_is_time_derivative(name: str) -> None:
     model, center = _model(name)
     rng = np.random.default_rng(3)
@@ -190,7 +201,7 @@ def test_variation_is_time_derivative(name: str) -> None:
     _assert_close(variation, difference, 1e-6)
 
 
-@pytest.mark.parametrize("name", ["spatial continuous", "spatial spherical"])
+@pytest.mark.parametrize("name", ["spatial continuous", "spatial spherical", "spatial planar"])
 def test_configurations_move_as_pinocchio_moves_them(name: str) -> None:
     """integrate and difference against Pinocchio's, steps of any size (up to half a turn back)."""
     model, center = _model(name)
@@ -199,7 +210,7 @@ def test_configurations_move_as_pinocchio_moves_them(name: str) -> None:
     q = _configurations(model, center, 12, rng)
     velocity = 1.5 * rng.standard_normal((12, model.nv))
     velocity[0] = 0.0
-    if name == "spatial spherical":
+    if name != "spatial continuous":
         velocity[1] *= 1e-9  # exp3 and log3 near zero (Pinocchio's SO(2) difference rounds such angles to 0)
     moved = kinematics.integrate(q, velocity)
     _assert_close(moved, np.array([pin.integrate(model, a, b) for a, b in zip(q, velocity)]), 1e-14)

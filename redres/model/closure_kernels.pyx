@@ -92,8 +92,10 @@ cdef double _largest(const double[:] values) noexcept nogil:
     return largest
 
 
-cdef void _integrate_quaternion(double[:] q, Py_ssize_t i, double a, double b, double c) noexcept nogil:
-    """q[i:i + 4] (x, y, z, w) times exp3 of the local rotation vector (a, b, c) [rad], renormalised."""
+cdef void _integrate_quaternion(double[:] q, Py_ssize_t i, double a, double b, double c,
+                                bint hemisphere) noexcept nogil:
+    """q[i:i + 4] (x, y, z, w) times exp3 of the local rotation vector (a, b, c) [rad], renormalised
+    and if ``hemisphere`` in that of q (Pinocchio's SE(3) integrate does so, its SO(3) one not)."""
     cdef double angle = sqrt(a * a + b * b + c * c), half_sine, half_cosine, x, y, z, w, ex, ey, ez, ew, size
     half_cosine = cos(0.5 * angle)
     half_sine = sin(0.5 * angle) / angle if angle > 1e-12 else 0.5
@@ -104,26 +106,75 @@ cdef void _integrate_quaternion(double[:] q, Py_ssize_t i, double a, double b, d
     q[i + 2] = w * ez + x * ey - y * ex + z * ew
     q[i + 3] = w * ew - x * ex - y * ey - z * ez
     size = sqrt(q[i] * q[i] + q[i + 1] * q[i + 1] + q[i + 2] * q[i + 2] + q[i + 3] * q[i + 3])
+    if hemisphere and q[i] * x + q[i + 1] * y + q[i + 2] * z + q[i + 3] * w < 0.0:
+        size = -size
     q[i] /= size
     q[i + 1] /= size
     q[i + 2] /= size
     q[i + 3] /= size
 
 
+cdef void _integrate_free_flyer(double[:] q, Py_ssize_t i, const double* v) noexcept nogil:
+    """q[i:i + 7] (t, x, y, z, w) times exp6 of the local twist v = (linear [m], angular [rad])."""
+    cdef double a = v[3], b = v[4], c = v[5], angle = sqrt(a * a + b * b + c * c), first, second
+    cdef double shift[3]
+    cdef double turned[3]
+    cdef double twice[3]
+    cdef double x = q[i + 3], y = q[i + 4], z = q[i + 5], w = q[i + 6], scale
+    cdef Py_ssize_t k
+    if angle > 1e-6:
+        first, second = (1.0 - cos(angle)) / (angle * angle), (angle - sin(angle)) / (angle * angle * angle)
+    else:
+        first, second = 0.5 - angle * angle / 24.0, 1.0 / 6.0 - angle * angle / 120.0
+    shift[0] = b * v[2] - c * v[1]  # V v = v + first w x v + second w x (w x v)
+    shift[1] = c * v[0] - a * v[2]
+    shift[2] = a * v[1] - b * v[0]
+    twice[0] = b * shift[2] - c * shift[1]
+    twice[1] = c * shift[0] - a * shift[2]
+    twice[2] = a * shift[1] - b * shift[0]
+    for k in range(3):
+        turned[k] = v[k] + first * shift[k] + second * twice[k]
+    scale = 2.0 / (x * x + y * y + z * z + w * w)  # t += R(q) V v
+    q[i] += ((1.0 - scale * (y * y + z * z)) * turned[0] + scale * (x * y - z * w) * turned[1]
+             + scale * (x * z + y * w) * turned[2])
+    q[i + 1] += (scale * (x * y + z * w) * turned[0] + (1.0 - scale * (x * x + z * z)) * turned[1]
+                 + scale * (y * z - x * w) * turned[2])
+    q[i + 2] += (scale * (x * z - y * w) * turned[0] + scale * (y * z + x * w) * turned[1]
+                 + (1.0 - scale * (x * x + y * y)) * turned[2])
+    _integrate_quaternion(q, i + 3, a, b, c, True)
+
+
+cdef void _integrate_planar(double[:] q, Py_ssize_t i, double vx, double vy, double rate) noexcept nogil:
+    """q[i:i + 4] (x, y, cos, sin) times SE(2)'s exp of the local twist (vx, vy [m], rate [rad])."""
+    cdef double sine = sin(rate), cosine = cos(rate), along, across, dx, dy, c = q[i + 2], s = q[i + 3], size
+    if abs(rate) > 1e-6:
+        along, across = sine / rate, (1.0 - cosine) / rate
+    else:
+        along, across = 1.0 - rate * rate / 6.0, 0.5 * rate
+    dx, dy = along * vx - across * vy, across * vx + along * vy
+    q[i] += c * dx - s * dy
+    q[i + 1] += s * dx + c * dy
+    q[i + 2], q[i + 3] = c * cosine - s * sine, s * cosine + c * sine
+    size = sqrt(q[i + 2] * q[i + 2] + q[i + 3] * q[i + 3])
+    q[i + 2] /= size
+    q[i + 3] /= size
+
+
 def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] free, const Py_ssize_t[:] entry,
-           const Py_ssize_t[:] layout, tuple tree, Py_ssize_t jacobian_size, const Py_ssize_t[:] child, const Py_ssize_t[:] parent,
-           const Py_ssize_t[:] component, const Py_ssize_t[:] task_rows, angular, double tolerance,
-           double accept_step, double largest_step, Py_ssize_t iterations):
+           const Py_ssize_t[:] layout, tuple tree, Py_ssize_t jacobian_size, const Py_ssize_t[:] child,
+           const Py_ssize_t[:] parent, const Py_ssize_t[:] component, const Py_ssize_t[:] task_rows, angular,
+           double tolerance, double accept_step, double largest_step, Py_ssize_t iterations):
     """Newton on the loop rows (and the task rows, if ``poses`` has columns) for the ``free`` entries of q.
 
     Args:
         q: Starting configurations (N, nq).
         poses: Task poses (N, m), or (N, 0) to close the loops alone.
         free: The velocity columns solved for; as many as the equations.
-        entry, layout: Per velocity column, its configuration entry and its kind: 0 a vector
-            entry, 1 an unbounded revolute joint (q = (cos, sin), turned by the step), 2 the first
-            column of a spherical joint (its quaternion times exp3 of the three columns' step), 3
-            its other columns.
+        entry, layout: Per velocity column, its joint's configuration entry and its kind: 0 a
+            vector entry, 1 an unbounded revolute joint (q = (cos, sin), turned by the step), 2 the
+            first column of a spherical joint (its quaternion times exp3 of the three columns'
+            step), 4 of a free-flyer (times exp6), 5 of a planar joint (times SE(2)'s exp), 3 the
+            other columns of these.
         tree: The arguments of :func:`~redres.model.tree_kernels.frame_states` after q, without
             ``jacobian_size``; jacobian_size: F * 6 * nv.
         child, parent, component, task_rows, angular: As for :func:`systems`.
@@ -140,7 +191,8 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
     cdef const Py_ssize_t[:] pair_frame = tree[8], pair_column = tree[9], fill_component = tree[10]
     cdef const Py_ssize_t[:] fill_pair = tree[11], fill_place = tree[12]
     cdef const unsigned char[:] revolute = flags(tree[2]), joint_unbounded = flags(tree[3])
-    cdef const unsigned char[:] is_angular = flags(angular), spherical = flags(tree[13])
+    cdef const unsigned char[:] is_angular = flags(angular)
+    cdef const Py_ssize_t[:] multiple = tree[13]
     cdef const Py_ssize_t[:] column_axis = tree[14]
     cdef const double[:, :, :] constants = tree[4], frame_constants = tree[6]
     cdef Py_ssize_t count = q.shape[0], nv = entry.shape[0], size = free.shape[0], joints = parents.shape[0]
@@ -177,7 +229,7 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
                 configuration_states(moved[n], parents, idx_q, revolute, joint_unbounded, constants, frame_joint,
                                      frame_constants, column_joint, pair_frame, pair_column, fill_component,
                                      fill_pair, fill_place, joint_rotations, joint_origins, joint_axes, positions,
-                                     rotations, jacobian, axes, origins, spherical, column_axis)
+                                     rotations, jacobian, axes, origins, multiple, column_axis)
                 _fill_system(positions, rotations, jacobian_rows, poses[n], child, parent, component, task_rows,
                              is_angular, free, residual, matrices[n])
                 norms[n] = _largest(residual)
@@ -204,7 +256,11 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
                         moved[n, i] = cosine * first - sine * second
                         moved[n, i + 1] = sine * first + cosine * second
                     elif layout[c] == 2:
-                        _integrate_quaternion(moved[n], i, full[c], full[c + 1], full[c + 2])
+                        _integrate_quaternion(moved[n], i, full[c], full[c + 1], full[c + 2], False)
+                    elif layout[c] == 4:
+                        _integrate_free_flyer(moved[n], i, &full[c])
+                    elif layout[c] == 5:
+                        _integrate_planar(moved[n], i, full[c], full[c + 1], full[c + 2])
                     elif layout[c] == 0:
                         moved[n, i] += full[c]
                 for c in range(size):

@@ -37,15 +37,17 @@ cdef void configuration_states(const double[:] q, const Py_ssize_t[:] parents, c
                                const Py_ssize_t[:] fill_place, double[:, ::1] joint_rotations,
                                double[:, ::1] joint_origins, double[:, ::1] joint_axes, double[:, ::1] positions,
                                double[:, :, ::1] rotations, double[::1] jacobian, double[:, ::1] axes,
-                               double[:, ::1] origins, const unsigned char[:] spherical,
+                               double[:, ::1] origins, const Py_ssize_t[:] multiple,
                                const Py_ssize_t[:] column_axis) noexcept nogil:
     """One configuration's frame states (see :func:`frame_states`); ``joint_rotations`` (joints, 9),
     ``joint_origins`` and ``joint_axes`` (joints, 3) are scratch whose row 0 (the universe) holds
-    I, 0, 0. Only the ``fill_place`` entries of ``jacobian`` are written. A spherical joint's
-    rotation is R_p R0 R(quaternion); its columns' axes are the columns ``column_axis`` of it."""
+    I, 0, 0. Only the ``fill_place`` entries of ``jacobian`` are written. A joint of several
+    velocities is placed at R_p R0 (R(q), t(q)); its columns' axes are the columns ``column_axis``
+    of its rotation."""
     cdef Py_ssize_t joints = parents.shape[0], frames = frame_joint.shape[0], nv = column_joint.shape[0]
     cdef Py_ssize_t i, r, col, s, e, k, pair, parent, joint, frame
     cdef double angle, sine, versine, value, x, y, z, w, scale
+    cdef double shift[3]
     cdef double moved[11]
     cdef double local[9]
     cdef double placed[9]
@@ -70,13 +72,25 @@ cdef void configuration_states(const double[:] q, const Py_ssize_t[:] parents, c
                 joint_rotations[i, 3 * r + col] = moved[col] + sine * moved[3 + col] + versine * moved[6 + col]
             joint_axes[i, r] = moved[9]
             joint_origins[i, r] = joint_origins[parent, r] + moved[10] + (0.0 if revolute[i] else moved[9] * angle)
-        if spherical[i]:  # R_p R0 R(q), q = (x, y, z, w) normalised
-            x, y, z, w = q[idx_q[i]], q[idx_q[i] + 1], q[idx_q[i] + 2], q[idx_q[i] + 3]
-            scale = 2.0 / (x * x + y * y + z * z + w * w)
-            local[0], local[1], local[2] = 1.0 - scale * (y * y + z * z), scale * (x * y - z * w), scale * (x * z + y * w)
-            local[3], local[4], local[5] = scale * (x * y + z * w), 1.0 - scale * (x * x + z * z), scale * (y * z - x * w)
-            local[6], local[7], local[8] = scale * (x * z - y * w), scale * (y * z + x * w), 1.0 - scale * (x * x + y * y)
+        if multiple[i]:  # R_p R0 R(q) and t_p + R_p t0 + R_p R0 t(q)
+            if multiple[i] == 1 or multiple[i] == 2:  # q = [(t), x, y, z, w]
+                k = idx_q[i] + (3 if multiple[i] == 2 else 0)
+                x, y, z, w = q[k], q[k + 1], q[k + 2], q[k + 3]
+                scale = 2.0 / (x * x + y * y + z * z + w * w)
+                local[0], local[1] = 1.0 - scale * (y * y + z * z), scale * (x * y - z * w)
+                local[2], local[3] = scale * (x * z + y * w), scale * (x * y + z * w)
+                local[4], local[5] = 1.0 - scale * (x * x + z * z), scale * (y * z - x * w)
+                local[6], local[7] = scale * (x * z - y * w), scale * (y * z + x * w)
+                local[8] = 1.0 - scale * (x * x + y * y)
+            else:  # planar: q = (x, y, cos, sin)
+                x, y = q[idx_q[i] + 2], q[idx_q[i] + 3]
+                local[0], local[1], local[2], local[3], local[4] = x, -y, 0.0, y, x
+                local[5], local[6], local[7], local[8] = 0.0, 0.0, 0.0, 1.0
+            for k in range(3):
+                shift[k] = 0.0 if multiple[i] == 1 or (multiple[i] == 3 and k == 2) else q[idx_q[i] + k]
             for r in range(3):
+                joint_origins[i, r] += (placed[3 * r] * shift[0] + placed[3 * r + 1] * shift[1]
+                                        + placed[3 * r + 2] * shift[2])
                 for col in range(3):
                     joint_rotations[i, 3 * r + col] = (placed[3 * r] * local[col] + placed[3 * r + 1] * local[3 + col]
                                                        + placed[3 * r + 2] * local[6 + col])
@@ -95,12 +109,12 @@ cdef void configuration_states(const double[:] q, const Py_ssize_t[:] parents, c
             if column_axis[col] < 0:
                 axes[col, r] = joint_axes[column_joint[col], r]
             else:
-                axes[col, r] = joint_rotations[column_joint[col], 3 * r + column_axis[col]]
+                axes[col, r] = joint_rotations[column_joint[col], 3 * r + column_axis[col] % 3]
             origins[col, r] = joint_origins[column_joint[col], r]
     for e in range(fill_place.shape[0]):
         k, pair = fill_component[e], fill_pair[e]
         col, frame = pair_column[pair], pair_frame[pair]
-        if not revolute[column_joint[col]]:
+        if column_axis[col] >= 3 or (column_axis[col] < 0 and not revolute[column_joint[col]]):
             value = axes[col, k] if k < 3 else 0.0
         elif k < 3:
             for r in range(3):
@@ -116,7 +130,7 @@ def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssi
                  const double[:, :, :] frame_constants, const Py_ssize_t[:] column_joint,
                  const Py_ssize_t[:] pair_frame, const Py_ssize_t[:] pair_column,
                  const Py_ssize_t[:] fill_component, const Py_ssize_t[:] fill_pair, const Py_ssize_t[:] fill_place,
-                 spherical, const Py_ssize_t[:] column_axis, Py_ssize_t jacobian_size):
+                 const Py_ssize_t[:] multiple, const Py_ssize_t[:] column_axis, Py_ssize_t jacobian_size):
     """Frame placements and LWA Jacobians at configurations q (N, nq).
 
     Args:
@@ -130,10 +144,11 @@ def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssi
         pair_frame, pair_column: (frame, supporting column) pairs.
         fill_component, fill_pair, fill_place: Jacobian entries to fill: row component 0-5, pair,
             and place in the flat (F * 6 * nv) Jacobian of a configuration.
-        spherical: Per joint, whether it is spherical (q a unit quaternion (x, y, z, w), three
-            revolute-like columns about its own frame's axes; its constants' axis is zero).
-        column_axis: Per velocity column, -1 (the joint's axis) or the axis k of a spherical
-            joint's frame.
+        multiple: Per joint, 0 (one velocity), 1 spherical (q a unit quaternion (x, y, z, w)), 2
+            free-flyer (q = (t, quaternion)), 3 planar (q = (x, y, cos, sin)); their constants'
+            axis is zero.
+        column_axis: Per velocity column, -1 (the joint's axis), k = 0-2 a rotation about axis k
+            of the joint's moved frame, k = 3-5 a translation along its axis k - 3.
 
     Returns:
         Frame positions (N, F, 3), rotations (N, F, 3, 3), Jacobians (N, F * 6 * nv), world axes
@@ -142,7 +157,6 @@ def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssi
     cdef Py_ssize_t count = q.shape[0], joints = parents.shape[0], frames = frame_joint.shape[0]
     cdef Py_ssize_t nv = column_joint.shape[0], n
     cdef const unsigned char[:] is_revolute = flags(revolute), is_unbounded = flags(unbounded)
-    cdef const unsigned char[:] is_spherical = flags(spherical)
     result = (np.empty((count, frames, 3)), np.empty((count, frames, 3, 3)), np.zeros((count, jacobian_size)),
               np.empty((count, nv, 3)), np.empty((count, nv, 3)))
     cdef double[:, :, ::1] positions = result[0], axes = result[3], origins = result[4]
@@ -156,7 +170,7 @@ def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssi
             configuration_states(q[n], parents, idx_q, is_revolute, is_unbounded, constants, frame_joint,
                                  frame_constants, column_joint, pair_frame, pair_column, fill_component, fill_pair,
                                  fill_place, joint_rotations, joint_origins, joint_axes, positions[n], rotations[n],
-                                 jacobians[n], axes[n], origins[n], is_spherical, column_axis)
+                                 jacobians[n], axes[n], origins[n], multiple, column_axis)
     return result
 
 

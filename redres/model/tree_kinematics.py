@@ -14,8 +14,10 @@ Jacobian entries are compiled (:mod:`~redres.model.tree_kernels`); this module b
 index arrays once per model. A spherical joint (q a unit quaternion (x, y, z, w), v the angular
 velocity in its own frame) is R_i = R_p R0 R(q) and has three revolute columns about the axes of
 R_i through its centre; their variations turn with the joint's body (its angular velocity after
-all three). A model with any other joint type falls back to Pinocchio, one configuration at a
-time, with the same results.
+all three). A free-flyer (q = (t, quaternion)) and a planar joint (q = (x, y, cos, sin)) add
+translation columns along the axes of R_i (prismatic ones, turning with the body), their
+configurations moved by exp6 and SE(2)'s exp as Pinocchio's. A model with any other joint type
+falls back to Pinocchio, one configuration at a time, with the same results.
 """
 
 from __future__ import annotations
@@ -36,8 +38,14 @@ along an axis of their own frame: (revolute?, axis, unbounded?)."""
 _UNALIGNED = {"JointModelRevoluteUnaligned": (True, False), "JointModelPrismaticUnaligned": (False, False),
               "JointModelRevoluteUnboundedUnaligned": (True, True)}
 """The same along any axis: (revolute?, unbounded?)."""
-_SPHERICAL = "JointModelSpherical"
-"""q a unit quaternion (x, y, z, w), v the angular velocity [rad/s] in the joint's own frame."""
+_MULTIPLE = {"JointModelSpherical": (1, (0, 1, 2), (2, 3, 3)),
+             "JointModelFreeFlyer": (2, (3, 4, 5, 0, 1, 2), (4, 3, 3, 3, 3, 3)),
+             "JointModelPlanar": (3, (3, 4, 2), (5, 3, 3))}
+"""Joints of several velocities, in the joint's own frame: spherical (q a unit quaternion (x, y, z, w),
+v the angular velocity [rad/s]), free-flyer (q = (t [m], quaternion), v = (linear [m/s], angular)),
+planar (q = (x, y [m], cos, sin), v = (vx, vy [m/s], rate about z [rad/s])): (their code in the
+kernels, each column's axis: 0-2 a rotation about that axis, 3-5 a translation along axis k - 3,
+each column's layout code)."""
 
 
 def _skew(axis: np.ndarray) -> np.ndarray:
@@ -50,7 +58,7 @@ def _native_joint(joint: pin.JointModel) -> tuple[bool, np.ndarray, bool] | None
     """(revolute?, unit axis in the joint frame, unbounded?) of a natively supported joint, None for
     another type; a spherical joint is revolute about each axis of its frame, given a zero axis."""
     name = joint.shortname()
-    if name == _SPHERICAL:
+    if name in _MULTIPLE:
         return True, np.zeros(3), False
     if name not in _UNALIGNED:
         return _ALIGNED.get(name)
@@ -76,6 +84,16 @@ def _exp_quaternion(rotation: np.ndarray) -> np.ndarray:
     return np.column_stack([rotation * half_sine[:, None], np.cos(0.5 * angle)])
 
 
+def _turn_quaternion(quaternion: np.ndarray, rotation: np.ndarray, hemisphere: bool) -> np.ndarray:
+    """Quaternions (N, 4) times exp3 of local rotation vectors (N, 3) [rad], renormalised, and if
+    ``hemisphere`` in that of the first (Pinocchio's SE(3) integrate does so, its SO(3) one not)."""
+    turned = _quaternion_product(quaternion, _exp_quaternion(rotation))
+    turned /= np.linalg.norm(turned, axis=1, keepdims=True)
+    if not hemisphere:
+        return turned
+    return np.where(np.sum(turned * quaternion, axis=1, keepdims=True) < 0.0, -turned, turned)
+
+
 def _log_quaternion(quaternion: np.ndarray) -> np.ndarray:
     """Rotation vectors [rad] in [0, pi] of unit quaternions (x, y, z, w), shape (N, 4) -> (N, 3)."""
     quaternion = np.where(quaternion[:, 3:] < 0.0, -quaternion, quaternion)  # the shorter way round
@@ -84,6 +102,34 @@ def _log_quaternion(quaternion: np.ndarray) -> np.ndarray:
     angle = 2.0 * np.arctan2(sine, w)
     scale = np.where(sine > 1e-12, angle / np.where(sine > 1e-12, sine, 1.0), 2.0 / np.maximum(w, 1e-300))
     return vector * scale[:, None]
+
+
+def _quaternion_matrix(quaternion: np.ndarray) -> np.ndarray:
+    """Rotation matrices of unit quaternions (x, y, z, w), shape (N, 4) -> (N, 3, 3)."""
+    x, y, z, w = quaternion.T
+    return np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+                     2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+                     2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=1).reshape(-1, 3, 3)
+
+
+def _left_jacobian(rotation: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """V(w) b = b + (1 - cos t)/t^2 w x b + (t - sin t)/t^3 w x (w x b), t = |w|, for rows (N, 3)."""
+    angle = np.linalg.norm(rotation, axis=1)
+    small = angle < 1e-6
+    safe = np.where(small, 1.0, angle)
+    first = np.where(small, 0.5 - angle**2 / 24, (1 - np.cos(safe)) / safe**2)
+    second = np.where(small, 1 / 6 - angle**2 / 120, (safe - np.sin(safe)) / safe**3)
+    once = np.cross(rotation, vector)
+    return vector + first[:, None] * once + second[:, None] * np.cross(rotation, once)
+
+
+def _planar_left_jacobian(rate: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """SE(2)'s V(rate) b = [[sin r/r, -(1 - cos r)/r], [(1 - cos r)/r, sin r/r]] b, rows (N, 2)."""
+    small = np.abs(rate) < 1e-6
+    safe = np.where(small, 1.0, rate)
+    along = np.where(small, 1 - rate**2 / 6, np.sin(safe) / safe)
+    across = np.where(small, 0.5 * rate, (1 - np.cos(safe)) / safe)
+    return np.column_stack([along * vector[:, 0] - across * vector[:, 1], across * vector[:, 0] + along * vector[:, 1]])
 
 
 @dataclass(frozen=True)
@@ -145,8 +191,8 @@ class TreeKinematics:
                                                   rotation @ axis, model.jointPlacements[i].translation]).T
         # velocity column c belongs to joint column_joint[c]; a spherical joint's three columns turn about
         # its frame's axes column_axis[c] (else -1) and form a chain; column_of[j]: joint j's last column
-        self._spherical = np.array([False] + [model.joints[i].shortname() == _SPHERICAL
-                                              for i in range(1, model.njoints)])
+        kinds = [_MULTIPLE.get(model.joints[i].shortname()) for i in range(1, model.njoints)]
+        self._multiple = np.array([0] + [0 if kind is None else kind[0] for kind in kinds], dtype=np.int64)
         self._column_joint = np.zeros(model.nv, dtype=np.int64)
         self._column_axis = np.full(model.nv, -1, dtype=np.int64)
         self._layout = np.zeros(model.nv, dtype=np.int64)  # 0 vector, 1 (cos, sin), 2-3 a quaternion's columns
@@ -155,15 +201,16 @@ class TreeKinematics:
             first = model.joints[i].idx_v
             columns_of[i] = list(range(first, first + model.joints[i].nv))
             self._column_joint[columns_of[i]] = i
-            if self._spherical[i]:
-                self._column_axis[columns_of[i]] = range(3)
-                self._layout[columns_of[i]] = (2, 3, 3)
+            if kinds[i - 1] is not None:
+                self._column_axis[columns_of[i]] = kinds[i - 1][1]
+                self._layout[columns_of[i]] = kinds[i - 1][2]
             elif self._unbounded[i]:
                 self._layout[first] = 1
         column_of = {i: columns[-1] for i, columns in columns_of.items() if columns}
         column_of[0] = model.nv  # the universe, at rest
         self._column_body = np.array([column_of[int(j)] for j in self._column_joint], dtype=np.int64)
-        self._column_revolute = self._revolute[self._column_joint]
+        self._column_revolute = np.where(self._column_axis < 0, self._revolute[self._column_joint],
+                                         self._column_axis < 3)
         self._column_order = np.array([c for i in range(1, model.njoints) for c in columns_of[i]],
                                       dtype=np.int64)  # parents first
         self._column_parent = np.array([column_of[int(self._parents[self._column_joint[c]])]
@@ -186,14 +233,14 @@ class TreeKinematics:
             component, pair, (self._pair_frame[pair] * 6 + component) * model.nv + self._pair_column[pair]))
         self.state_arguments = (self._parents, self._idx_q, self._revolute, self._unbounded, self._constants,
                                 self._frame_joint, self._frame_constants, self._column_joint, self._pair_frame,
-                                self._pair_column, *self._fill, self._spherical, self._column_axis)
+                                self._pair_column, *self._fill, self._multiple, self._column_axis)
         """The arguments of :func:`~redres.model.tree_kernels.frame_states` after q, but its last."""
 
     @property
     def configuration_layout(self) -> tuple[np.ndarray, np.ndarray]:
         """For each velocity column, its joint's first configuration entry and its kind: 0 a vector
-        entry, 1 an unbounded revolute joint's angle (q = (cos, sin)), 2 and 3 the first and the
-        other columns of a spherical joint (q a quaternion (x, y, z, w)); native trees only."""
+        entry, 1 an unbounded revolute joint's angle (q = (cos, sin)), 2, 4 and 5 the first column of
+        a spherical, free-flyer and planar joint, 3 their other columns; native trees only."""
         return self._idx_q[self._column_joint], self._layout
 
     @property
@@ -215,9 +262,20 @@ class TreeKinematics:
             moved[:, first], moved[:, first + 1] = c * cosine - s * sine, s * cosine + c * sine
             for column in spherical:
                 at = entry[column]
-                step = _exp_quaternion(velocity[:, column:column + 3])
-                moved[:, at:at + 4] = _quaternion_product(q[:, at:at + 4], step)
-                moved[:, at:at + 4] /= np.linalg.norm(moved[:, at:at + 4], axis=1, keepdims=True)
+                moved[:, at:at + 4] = _turn_quaternion(q[:, at:at + 4], velocity[:, column:column + 3], False)
+            for column in np.flatnonzero(layout == 4):  # exp6: t + R V(w) v, quaternion times exp3(w)
+                at, linear, angular = entry[column], velocity[:, column:column + 3], velocity[:, column + 3:column + 6]
+                moved[:, at:at + 3] += np.einsum("nij,nj->ni", _quaternion_matrix(q[:, at + 3:at + 7]),
+                                                 _left_jacobian(angular, linear))
+                moved[:, at + 3:at + 7] = _turn_quaternion(q[:, at + 3:at + 7], angular, True)
+            for column in np.flatnonzero(layout == 5):  # SE(2)'s exp
+                at, rate = entry[column], velocity[:, column + 2]
+                shift = _planar_left_jacobian(rate, velocity[:, column:column + 2])
+                c, s = q[:, at + 2], q[:, at + 3]
+                moved[:, at] += c * shift[:, 0] - s * shift[:, 1]
+                moved[:, at + 1] += s * shift[:, 0] + c * shift[:, 1]
+                turned = np.column_stack([c * np.cos(rate) - s * np.sin(rate), s * np.cos(rate) + c * np.sin(rate)])
+                moved[:, at + 2:at + 4] = turned / np.linalg.norm(turned, axis=1, keepdims=True)
             return moved
         return np.array([pin.integrate(self.model, a, b) for a, b in zip(q, velocity)]).reshape(np.shape(q))
 
@@ -237,6 +295,27 @@ class TreeKinematics:
                 at = entry[column]
                 inverse = q[:, at:at + 4] * np.array([-1.0, -1.0, -1.0, 1.0])
                 tangent[:, column:column + 3] = _log_quaternion(_quaternion_product(inverse, target[:, at:at + 4]))
+            for column in np.flatnonzero(layout == 4):  # log6 of the relative placement
+                at = entry[column]
+                inverse = q[:, at + 3:at + 7] * np.array([-1.0, -1.0, -1.0, 1.0])
+                angular = _log_quaternion(_quaternion_product(inverse, target[:, at + 3:at + 7]))
+                local = np.einsum("nji,nj->ni", _quaternion_matrix(q[:, at + 3:at + 7]),
+                                  target[:, at:at + 3] - q[:, at:at + 3])
+                tangent[:, column:column + 3] = np.linalg.solve(
+                    np.array([_left_jacobian(w[None].repeat(3, 0), np.eye(3)).T for w in angular]),
+                    local[:, :, None])[:, :, 0]
+                tangent[:, column + 3:column + 6] = angular
+            for column in np.flatnonzero(layout == 5):  # SE(2)'s log
+                at = entry[column]
+                c, s, c_to, s_to = q[:, at + 2], q[:, at + 3], target[:, at + 2], target[:, at + 3]
+                rate = np.arctan2(c * s_to - s * c_to, c * c_to + s * s_to)
+                dx, dy = target[:, at] - q[:, at], target[:, at + 1] - q[:, at + 1]
+                local = np.column_stack([c * dx + s * dy, -s * dx + c * dy])
+                along, across = _planar_left_jacobian(rate, np.array([[1.0, 0.0]])).T
+                size = along * along + across * across
+                tangent[:, column] = (along * local[:, 0] + across * local[:, 1]) / size
+                tangent[:, column + 1] = (-across * local[:, 0] + along * local[:, 1]) / size
+                tangent[:, column + 2] = rate
             return tangent
         return np.array([pin.difference(self.model, a, b) for a, b in zip(q, target)]).reshape(len(q), self.model.nv)
 
