@@ -201,9 +201,10 @@ class TreeKinematics:
             first = model.joints[i].idx_v
             columns_of[i] = list(range(first, first + model.joints[i].nv))
             self._column_joint[columns_of[i]] = i
-            if kinds[i - 1] is not None:
-                self._column_axis[columns_of[i]] = kinds[i - 1][1]
-                self._layout[columns_of[i]] = kinds[i - 1][2]
+            kind = kinds[i - 1]
+            if kind is not None:
+                self._column_axis[columns_of[i]] = kind[1]
+                self._layout[columns_of[i]] = kind[2]
             elif self._unbounded[i]:
                 self._layout[first] = 1
         column_of = {i: columns[-1] for i, columns in columns_of.items() if columns}
