@@ -20,6 +20,7 @@ import numpy as np
 from . import __version__
 from .allocator import keep_freed_memory
 from .exceptions import ArgumentError, RedresError
+from .formats import PARAMETRISATIONS
 
 
 class ProgressBar:
@@ -187,8 +188,12 @@ def _summary(plan) -> str:
         projection = plan.meta["gradient_projection"]
         missed = ("; above it: the task's own time step cannot resolve the flow there, e.g. where it jumps"
                   if projection["error"] > projection["accuracy"] else "")
-        lines.append(f"  reference on {projection['knots']} knots, local error estimate {projection['error']:.2g} "
-                     f"(accuracy {projection['accuracy']:.2g}, SI{missed})")
+        if projection.get("parametrisation") == "null_space":
+            lines.append(f"  reference by eq. 2 (null space) on {projection['knots']} knots, the path held to "
+                         f"{projection['residual']:.2g} (m, rad)")
+        else:
+            lines.append(f"  reference on {projection['knots']} knots, local error estimate {projection['error']:.2g} "
+                         f"(accuracy {projection['accuracy']:.2g}, SI{missed})")
         smoothing = plan.meta["smoothing"]
         lines.append(f"  smoothing cost {smoothing['cost']:.6g} ({smoothing['method']}, "
                      f"{smoothing['iterations']} iterations)" + (f": {smoothing['fallback']}" if smoothing['fallback']
@@ -215,7 +220,14 @@ def _command_plan(args: argparse.Namespace) -> None:
         _check_plotting("--plots")
     keep_freed_memory()
     robot = _load(args)
-    result = plan(robot, args.task, args.config, progress=ProgressBar())  # None: the robot's defaults
+    config = None
+    if args.parametrisation:  # the config's (the robot's default one, or --config) with its form replaced
+        from .planning.config import load_config
+        from .planning.pipeline import default_config
+
+        config = load_config(args.config) if args.config else default_config(robot)
+        config.parametrisation = args.parametrisation
+    result = plan(robot, args.task, config or args.config, progress=ProgressBar())  # None: the robot's defaults
     out = result.save(args.out)
     print(_summary(result))
     print(f"  wrote {out}")
@@ -316,6 +328,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                            "must exist")
     planner.add_argument("--plots", metavar="FOLDER", help="folder to write PNG plots into (created if missing; "
                                                            "needs the plots extra)")
+    planner.add_argument("--parametrisation", choices=PARAMETRISATIONS,
+                         help="how the redundancy is parametrised (overrides the config's [redundancy] "
+                              "parametrisation): joints, or null_space (eq. 2, serial arms; docs/arms.md)")
     planner.set_defaults(run=_command_plan)
 
     compare = command("compare", "plan every variant of a bundled robot on one task; a table and plots")

@@ -24,8 +24,13 @@ CONFIG_SECTIONS: dict[str, tuple[str, ...] | None] = {
     "smoothing": ("method", "cr", "ca", "cfv", "cfa"),
     "limits": ("jerk", "acceleration", "velocity"),
     "gradient_projection": ("tolerance", "accuracy"),
+    "redundancy": ("parametrisation",),
 }
 """Sections of a planning config TOML and, where fixed, the keys of each."""
+
+PARAMETRISATIONS = ("joints", "null_space")
+"""Values of ``[redundancy] parametrisation``: the paper's joint-parametrised form, or eq. 2's
+null-space form (serial arms, docs/arms.md)."""
 
 ROBOT_YAML_KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type",
                    "task_frame", "task_coordinates", "redundant", "home")

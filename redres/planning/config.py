@@ -24,6 +24,9 @@ Example (SI units throughout)::
     [gradient_projection]
     tolerance = 1e-9            # [m] largest BDF residual left per step (Newton's stop)
     accuracy = 1e-6             # [m] largest estimated local error per integration step
+
+    [redundancy]
+    parametrisation = "joints"  # or "null_space": eq. 2's general form (serial arms, docs/arms.md)
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ import numpy as np
 from .._toml import read_toml
 from ..costs import PAPER_WEIGHTS
 from ..exceptions import ConfigError
-from ..formats import CONFIG_SECTIONS, first_unknown, unknown_key_message
+from ..formats import CONFIG_SECTIONS, PARAMETRISATIONS, first_unknown, unknown_key_message
 from ..validate import number, number_or_list
 
 SMOOTHING_KEYS = tuple(k for k in CONFIG_SECTIONS["smoothing"] or () if k != "method")
@@ -57,6 +60,7 @@ class PlanningConfig:
         limits: jerk, acceleration, velocity limits, each > 0 (None: unlimited; velocity None: from URDF).
         tolerance: Gradient-projection residual tolerance [m or rad].
         accuracy: Gradient-projection local error per step [m or rad].
+        parametrisation: "joints" (the redundant joints are zeta) or "null_space" (eq. 2, serial arms).
         source: File it came from.
     """
 
@@ -67,6 +71,7 @@ class PlanningConfig:
     limits: dict[str, object] = field(default_factory=dict)
     tolerance: float = 1e-9
     accuracy: float = 1e-6
+    parametrisation: str = "joints"
     source: str | None = None
 
     def limit(self, key: str, joints: list[str]) -> np.ndarray | None:
@@ -144,4 +149,10 @@ def load_config(path: str | Path) -> PlanningConfig:
     _known(projection, "gradient_projection", source)
     for key, value in projection.items():
         setattr(config, key, number(value, f"{source}: [gradient_projection] {key}", ConfigError, positive=True))
+    redundancy = _table(data, "redundancy", source)
+    _known(redundancy, "redundancy", source)
+    config.parametrisation = redundancy.get("parametrisation", "joints")
+    if config.parametrisation not in PARAMETRISATIONS:
+        raise ConfigError(f"{source}: [redundancy] parametrisation: expected one of {', '.join(PARAMETRISATIONS)}, "
+                          f"found {config.parametrisation!r:.60}")
     return config

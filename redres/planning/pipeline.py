@@ -104,6 +104,10 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
         raise ConfigError(f"plan: expected a Task (or its file) and a PlanningConfig (or its file), got "
                           f"{type(task).__name__} and {type(config).__name__}")
     robot.check_task_coordinates(task.coordinates, task.source or task.name, task.poses, task.time)
+    if config.parametrisation == "null_space":  # eq. 2's general form, for serial arms
+        from ..null_space.planning import plan_null_space
+
+        return plan_null_space(robot, task, config)
     n, nr = task.stages, len(robot.redundant_names)
     weights = Weights(**{**Weights.paper().__dict__, **config.smoothing})
     limits = _limits(robot, config)
