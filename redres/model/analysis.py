@@ -441,7 +441,7 @@ def velocity_layout(data: KinematicsData, joints: JointSets, idle: list[IdleFree
     return VelocityLayout(
         unknown_v=unknown_v, passive_v=passive_v, held_v=held_v, task_columns=columns if direct else None,
         task_signs=selector[np.arange(len(columns)), columns] if direct else None,
-        task_joint_names=[joints.names[c] for c in columns] if direct else [],
+        task_joint_names=list(dict.fromkeys(_velocity_joints(data.model)[c] for c in columns)) if direct else [],
         elimination_v=np.setdiff1d(passive_v, columns) if direct else passive_v,
         other_actuators=others, redundant_actuators=redundant,
         other_rows=np.searchsorted(unknown_v, joints.actuated_v[others]))
@@ -461,10 +461,11 @@ def find_mode_blocks(data: KinematicsData, joints: JointSets, layout: VelocityLa
     row_of = np.empty(len(matching), dtype=int)
     row_of[matching] = np.arange(len(matching))
     graph = pattern[row_of].astype(int)
+    velocity_joints = _velocity_joints(data.model)  # a spherical joint has three columns, one name
     blocks = []
     for columns in strong_components(graph):
         if layout.task_columns is not None and np.isin(unknown_v[columns], layout.task_columns).all():
             continue  # task coordinates that are tree joints: a constant block, never singular
-        names = tuple(joints.names[unknown_v[c]] for c in columns)
+        names = tuple(dict.fromkeys(velocity_joints[unknown_v[c]] for c in columns))
         blocks.append(ModeBlock(rows=np.sort(row_of[columns]), columns=columns, joints=names))
     return blocks
