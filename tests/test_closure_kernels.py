@@ -141,19 +141,41 @@ def newton_matrix(tree, q: np.ndarray, child: np.ndarray, parent: np.ndarray, co
     return matrices
 
 
-@pytest.mark.parametrize("kind", ["free-flyer", "planar"])
+def _joints(kind: str) -> list:
+    """The chain of joints that carries the body in :func:`test_newton_places_a_free_body_at_its_closed_form_root`."""
+    import pinocchio as pin
+
+    composite = pin.JointModelComposite()
+    composite.addJoint(pin.JointModelTranslation(), pin.SE3.Identity())
+    composite.addJoint(pin.JointModelSphericalZYX(), pin.SE3(pin.rpy.rpyToMatrix(0.4, -0.3, 0.2), np.zeros(3)))
+    return {"free-flyer": [pin.JointModelFreeFlyer()], "planar": [pin.JointModelPlanar()],
+            "translation and ZYX": [pin.JointModelTranslation(), pin.JointModelSphericalZYX()],
+            "composite": [composite],
+            "universal": [pin.JointModelUniversal(np.array([0.0, 0.0, 1.0]), np.array([0.6, 0.8, 0.0]))],
+            "helical": [pin.JointModelHelicalUnaligned(np.array([0.36, 0.48, 0.8]), 0.25)]}[kind]
+
+
+_ROWS = {"free-flyer": [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)], "planar": [(0, 0), (0, 1), (1, 2)],
+         "universal": [(1, 1), (2, 1)], "helical": [(1, 1)]}
+"""(point, component) rows: all of the origin and two then one of the unit points' (6 velocities);
+the planar joint's plane is spanned by the placement's first two axes, met by 3 rows."""
+
+
+@pytest.mark.parametrize("kind", ["free-flyer", "planar", "translation and ZYX", "composite", "universal", "helical"])
 def test_newton_places_a_free_body_at_its_closed_form_root(kind: str) -> None:
-    """A body on a free-flyer (q = (t, x, y, z, w)) or planar joint (q = (x, y, cos, sin)) whose
-    origin and unit points must meet world points placed by a known placement: the compiled Newton
-    steps by exp6 / SE(2)'s exp and ends at that placement."""
+    """A body on a free-flyer (q = (t, x, y, z, w)), planar (q = (x, y, cos, sin)), ZYX, universal,
+    helical or composite joint, whose origin and unit points must meet world points placed by a
+    known placement: the compiled Newton steps on their configurations and ends at that placement."""
     import pinocchio as pin
 
     from redres.model import closure_kernels
     from redres.model.tree_kinematics import TreeKinematics
 
     model = pin.Model()
-    joint = pin.JointModelFreeFlyer() if kind == "free-flyer" else pin.JointModelPlanar()
-    body = model.addJoint(0, joint, pin.SE3(pin.rpy.rpyToMatrix(0.3, 0.1, -0.2), np.array([0.1, 0.2, 0.3])), "body")
+    body = 0
+    for k, joint in enumerate(_joints(kind)):
+        placement = pin.SE3(pin.rpy.rpyToMatrix(0.3, 0.1, -0.2), np.array([0.1, 0.2, 0.3]))
+        body = model.addJoint(body, joint, placement if k == 0 else pin.SE3.Identity(), f"body_{k}")
     rng = np.random.default_rng(5)
     q_star = pin.integrate(model, pin.neutral(model), rng.standard_normal(model.nv))
     data = model.createData()
@@ -167,9 +189,7 @@ def test_newton_places_a_free_body_at_its_closed_form_root(kind: str) -> None:
                                                pin.FrameType.OP_FRAME)))
     tree = TreeKinematics(model, frames)
     assert tree.vectorized
-    # rows (point, component): all of the origin and two then one of the unit points' (free-flyer);
-    # the planar joint's plane is spanned by the placement's first two axes, met by 3 rows
-    rows = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)] if kind == "free-flyer" else [(0, 0), (0, 1), (1, 2)]
+    rows = _ROWS.get(kind, _ROWS["free-flyer"])
     child = np.array([2 * point for point, _ in rows], dtype=np.intp)
     component = np.array([c for _, c in rows], dtype=np.intp)
     start = np.array([pin.integrate(model, q_star, 0.2 * rng.standard_normal(model.nv)) for _ in range(6)])
@@ -181,5 +201,6 @@ def test_newton_places_a_free_body_at_its_closed_form_root(kind: str) -> None:
     for q in solved:
         pin.forwardKinematics(model, data, q)
         np.testing.assert_allclose(data.oMi[body].homogeneous, world.homogeneous, rtol=0, atol=1e-10)
-    unit = solved[:, 3:] if kind == "free-flyer" else solved[:, 2:]
-    np.testing.assert_allclose(np.linalg.norm(unit, axis=1), 1.0, rtol=0, atol=1e-15)
+    if kind in ("free-flyer", "planar"):
+        unit = solved[:, 3:] if kind == "free-flyer" else solved[:, 2:]
+        np.testing.assert_allclose(np.linalg.norm(unit, axis=1), 1.0, rtol=0, atol=1e-15)

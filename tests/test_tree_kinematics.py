@@ -54,23 +54,83 @@ CONTINUOUS_URDF = (SPATIAL_URDF.replace('name="r2" type="revolute"', 'name="r2" 
 (Pinocchio's RUBX), one not (RevoluteUnboundedUnaligned)."""
 
 
-def _spherical_tree(ball: type = pin.JointModelSpherical) -> pin.Model:
+Steps = list[tuple[pin.JointModel, pin.SE3]]
+"""Joints in a chain at one place, each placed after the one before."""
+
+
+def _spherical_tree(ball=lambda name: pin.JointModelSpherical(), steps=None) -> pin.Model:
     """The spatial tree with its r2 and rb1 joints made spherical (Pinocchio's URDF parser gives none),
-    a third spherical joint at the end of the chain and a frame on each joint."""
+    a third spherical joint at the end of the chain and a frame on each joint.
+
+    Args:
+        ball: Makes the joint that replaces each of the three, given its name.
+        steps: Instead, the chain of joints that replaces each of them (same velocities in the same
+            order), given its name; the frames ride on the last.
+    """
     urdf = pin.buildModelFromXML(SPATIAL_URDF)
     model, ids = pin.Model(), {0: 0}
+
+    def add(parent: int, name: str, joint: pin.JointModel, placement: pin.SE3) -> int:
+        if name not in ("r2", "rb1", "s3"):
+            chain = [(joint, pin.SE3.Identity())]
+        else:
+            chain = steps(name) if steps else [(ball(name), pin.SE3.Identity())]
+        for k, (step, offset) in enumerate(chain):
+            parent = model.addJoint(parent, step, (placement if k == 0 else pin.SE3.Identity()) * offset,
+                                    name if k == len(chain) - 1 else f"{name}_{k}")
+        return parent
+
     for i in range(1, urdf.njoints):
-        name = urdf.names[i]
-        joint = ball() if name in ("r2", "rb1") else urdf.joints[i]
-        ids[i] = model.addJoint(ids[urdf.parents[i]], joint, urdf.jointPlacements[i], name)
+        ids[i] = add(ids[urdf.parents[i]], urdf.names[i], urdf.joints[i], urdf.jointPlacements[i])
     rotation = pin.rpy.rpyToMatrix(0.2, -0.4, 0.9)
-    end = model.addJoint(ids[urdf.getJointId("r3")], ball(),
-                         pin.SE3(rotation, np.array([0.1, -0.2, 0.15])), "s3")
-    frames = [(name, j, pin.SE3(pin.rpy.rpyToMatrix(0.1 * j, 0.3, -0.2), np.array([0.05 * j, 0.1, -0.07])))
-              for j, name in enumerate(model.names) if j]
-    for name, j, placement in frames + [("tool", end, pin.SE3(rotation.T, np.array([0.3, 0.1, -0.2])))]:
-        model.addFrame(pin.Frame(f"{name}_frame", j, placement, pin.FrameType.OP_FRAME))
+    end = add(ids[urdf.getJointId("r3")], "s3", pin.JointModelSpherical(),
+              pin.SE3(rotation, np.array([0.1, -0.2, 0.15])))
+    for j, name in enumerate(list(urdf.names)[1:] + ["s3"], start=1):
+        placement = pin.SE3(pin.rpy.rpyToMatrix(0.1 * j, 0.3, -0.2), np.array([0.05 * j, 0.1, -0.07]))
+        model.addFrame(pin.Frame(f"{name}_frame", model.getJointId(name), placement, pin.FrameType.OP_FRAME))
+    model.addFrame(pin.Frame("tool", end, pin.SE3(rotation.T, np.array([0.3, 0.1, -0.2])), pin.FrameType.OP_FRAME))
     return model
+
+
+_AXES = {"r2": (np.array([0.0, 0.6, 0.8]), np.array([1.0, 0.0, 0.0])),
+         "rb1": (np.array([0.48, 0.6, -0.64]), np.array([0.8, 0.0, 0.6])),
+         "s3": (np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]))}
+"""The two axes of each universal joint: orthogonal, and (s3) along axes of the joint's frame."""
+_PLACE = pin.SE3(pin.rpy.rpyToMatrix(0.3, -0.2, 0.5), np.array([0.02, -0.03, 0.05]))
+_AXIS = np.array([0.36, 0.48, 0.8])
+
+
+def _revolute(axis: np.ndarray) -> pin.JointModel:
+    return pin.JointModelRevoluteUnaligned(axis)
+
+
+def _composite(name: str) -> pin.JointModel:
+    """A composite of an unbounded revolute (q = (cos, sin)), a helical and a prismatic joint, placed."""
+    joint = pin.JointModelComposite()
+    for part, placement in _composite_steps(name):
+        joint.addJoint(part, placement)
+    return joint
+
+
+def _composite_steps(name: str) -> Steps:
+    return [(pin.JointModelRUBY(), _PLACE), (pin.JointModelHelicalUnaligned(_AXIS, 0.15), _PLACE.inverse()),
+            (pin.JointModelPrismaticUnaligned(_AXES[name][1]), _PLACE)]
+
+
+CHAINED = {
+    "spatial ZYX": (lambda name: pin.JointModelSphericalZYX(),
+                    lambda name: [(pin.JointModelRZ(), pin.SE3.Identity()), (pin.JointModelRY(), pin.SE3.Identity()),
+                                  (pin.JointModelRX(), pin.SE3.Identity())]),
+    "spatial universal": (lambda name: pin.JointModelUniversal(*_AXES[name]),
+                          lambda name: [(_revolute(a), pin.SE3.Identity()) for a in _AXES[name]]),
+    "spatial translation": (lambda name: pin.JointModelTranslation(),
+                            lambda name: [(joint, pin.SE3.Identity()) for joint in (
+                                pin.JointModelPX(), pin.JointModelPY(), pin.JointModelPZ())]),
+    "spatial composite": (_composite, _composite_steps),
+}
+"""Trees whose r2, rb1 and s3 are joints of several velocities that Pinocchio's motion subspace
+gives in the joint's moved frame (so Pinocchio's Jacobian variation leaves out their motion
+subspace's own derivative), and each one's twin: the same chain of one-velocity joints."""
 
 
 PLANAR_URDF = (SPATIAL_URDF.replace('name="p2" type="prismatic"', 'name="p2" type="planar"')
@@ -102,10 +162,15 @@ def _model(name: str) -> tuple[pin.Model, np.ndarray]:
         model = pin.buildModelFromXML(CONTINUOUS_URDF)
         assert {"JointModelRUBX", "JointModelRevoluteUnboundedUnaligned"} <= {j.shortname() for j in model.joints}
     elif name == "spatial spherical":
-        model = _spherical_tree()
+        model = _spherical_tree(lambda name: pin.JointModelSpherical())
         assert [j.shortname() for j in model.joints].count("JointModelSpherical") == 3
-    elif name == "spatial ZYX":
-        model = _spherical_tree(pin.JointModelSphericalZYX)
+    elif name in CHAINED:
+        model = _spherical_tree(CHAINED[name][0])
+    elif name == "spatial helical":  # along axes of their frames and along another axis
+        model = _spherical_tree(lambda name: {"r2": pin.JointModelHX(0.2), "rb1": pin.JointModelHelicalUnaligned(
+            _AXIS, -0.3)}.get(name, pin.JointModelHZ(0.1)))
+    elif name == "spatial ellipsoid":
+        model = _spherical_tree(lambda name: pin.JointModelEllipsoid(0.1, 0.2, 0.3))
     elif name == "spatial planar":
         model = pin.buildModelFromXML(PLANAR_URDF, pin.JointModelFreeFlyer())
         assert [j.shortname() for j in model.joints].count("JointModelPlanar") == 2
@@ -130,17 +195,18 @@ def _assert_close(actual: np.ndarray, expected: np.ndarray, tolerance: float = 1
 
 
 NATIVE = ["3PRRR", "spatial", "spatial continuous", "spatial spherical", "spatial free-flyer", "spatial planar",
-          "solo12", "ur5", "panda"]
-FALLBACK = ["spatial ZYX"]
+          "spatial helical", "solo12", "ur5", "panda"]
+FALLBACK = ["spatial ellipsoid"]
 
 
-@pytest.mark.parametrize("name", NATIVE + FALLBACK)
+@pytest.mark.parametrize("name", NATIVE + FALLBACK + list(CHAINED))
 def test_matches_pinocchio(name: str) -> None:
+    """Placements, Jacobians and (where Pinocchio's are the time derivatives) Jacobian variations."""
     model, center = _model(name)
     rng = np.random.default_rng(7)
     frames = list(range(model.nframes))
     kinematics = TreeKinematics(model, frames)
-    assert kinematics.vectorized == (name in NATIVE)
+    assert kinematics.vectorized == (name not in FALLBACK)
     q = _configurations(model, center, 20, rng)
     velocity = rng.standard_normal((len(q), 2, model.nv))
     states = kinematics.evaluate(q)
@@ -155,11 +221,38 @@ def test_matches_pinocchio(name: str) -> None:
         _assert_close(states.positions[n], np.array([data.oMf[f].translation for f in frames]))
         _assert_close(states.rotations[n], np.array([data.oMf[f].rotation for f in frames]))
         _assert_close(states.jacobians[n], np.array([pin.getFrameJacobian(model, data, f, LWA) for f in frames]))
-        for d in range(2):
+        for d in range(2 if name not in CHAINED else 0):
             pin.computeJointJacobiansTimeVariation(model, data, configuration, velocity[n, d])
             pin.updateFramePlacements(model, data)
             _assert_close(variation[n, d],
                           np.array([pin.getFrameJacobianTimeVariation(model, data, f, LWA) for f in frames]))
+
+
+@pytest.mark.parametrize("name", list(CHAINED))
+def test_joints_of_several_velocities_match_their_twins(name: str) -> None:
+    """Placements, Jacobians and variations of the tree against Pinocchio's on its twin (the same
+    chains of one-velocity joints, whose motion subspaces are constant)."""
+    model, twin = _model(name)[0], _spherical_tree(steps=CHAINED[name][1])
+    assert (model.nq, model.nv) == (twin.nq, twin.nv) and model.njoints < twin.njoints
+    names = [f.name for f in model.frames if f.type == pin.FrameType.OP_FRAME]
+    kinematics = TreeKinematics(model, [model.getFrameId(n) for n in names])
+    frames = [twin.getFrameId(n) for n in names]
+    rng = np.random.default_rng(11)
+    q = _configurations(model, pin.neutral(model), 10, rng)
+    velocity = rng.standard_normal((len(q), 2, model.nv))
+    states = kinematics.evaluate(q)
+    variation = kinematics.jacobian_variation(states, velocity).reshape(len(q), 2, len(frames), 6, model.nv)
+    data = twin.createData()
+    for n, configuration in enumerate(q):
+        pin.computeJointJacobians(twin, data, configuration)
+        pin.updateFramePlacements(twin, data)
+        _assert_close(states.positions[n], np.array([data.oMf[f].translation for f in frames]))
+        _assert_close(states.jacobians[n], np.array([pin.getFrameJacobian(twin, data, f, LWA) for f in frames]))
+        for d in range(2):
+            pin.computeJointJacobiansTimeVariation(twin, data, configuration, velocity[n, d])
+            pin.updateFramePlacements(twin, data)
+            _assert_close(variation[n, d], np.array([pin.getFrameJacobianTimeVariation(twin, data, f, LWA)
+                                                     for f in frames]))
 
 
 def test_frame_subset_keeps_order() -> None:
@@ -185,7 +278,8 @@ def test_variation_of_chosen_rows_only(name: str) -> None:
     np.testing.assert_array_equal(rows, full[:, :, slots, components])
 
 
-@pytest.mark.parametrize("name", ["spatial", "spatial continuous", "spatial spherical", "spatial planar", "3PRRR"])
+@pytest.mark.parametrize("name", ["spatial", "spatial continuous", "spatial spherical", "spatial planar", "3PRRR",
+                                  "spatial helical", *CHAINED])
 def test_variation_is_time_derivative(name: str) -> None:
     model, center = _model(name)
     rng = np.random.default_rng(3)
@@ -201,7 +295,7 @@ def test_variation_is_time_derivative(name: str) -> None:
     _assert_close(variation, difference, 1e-6)
 
 
-@pytest.mark.parametrize("name", ["spatial continuous", "spatial spherical", "spatial planar"])
+@pytest.mark.parametrize("name", ["spatial continuous", "spatial spherical", "spatial planar", "spatial composite"])
 def test_configurations_move_as_pinocchio_moves_them(name: str) -> None:
     """integrate and difference against Pinocchio's, steps of any size (up to half a turn back)."""
     model, center = _model(name)
@@ -210,7 +304,7 @@ def test_configurations_move_as_pinocchio_moves_them(name: str) -> None:
     q = _configurations(model, center, 12, rng)
     velocity = 1.5 * rng.standard_normal((12, model.nv))
     velocity[0] = 0.0
-    if name != "spatial continuous":
+    if name not in ("spatial continuous", "spatial composite"):
         velocity[1] *= 1e-9  # exp3 and log3 near zero (Pinocchio's SO(2) difference rounds such angles to 0)
     moved = kinematics.integrate(q, velocity)
     _assert_close(moved, np.array([pin.integrate(model, a, b) for a, b in zip(q, velocity)]), 1e-14)

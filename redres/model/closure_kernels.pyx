@@ -194,6 +194,7 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
     cdef const unsigned char[:] is_angular = flags(angular)
     cdef const Py_ssize_t[:] multiple = tree[13]
     cdef const Py_ssize_t[:] column_axis = tree[14]
+    cdef const double[:] slide = tree[15]
     cdef const double[:, :, :] constants = tree[4], frame_constants = tree[6]
     cdef Py_ssize_t count = q.shape[0], nv = entry.shape[0], size = free.shape[0], joints = parents.shape[0]
     cdef Py_ssize_t frames = frame_joint.shape[0], rows = child.shape[0] + task_rows.shape[0]
@@ -229,7 +230,7 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
                 configuration_states(moved[n], parents, idx_q, revolute, joint_unbounded, constants, frame_joint,
                                      frame_constants, column_joint, pair_frame, pair_column, fill_component,
                                      fill_pair, fill_place, joint_rotations, joint_origins, joint_axes, positions,
-                                     rotations, jacobian, axes, origins, multiple, column_axis)
+                                     rotations, jacobian, axes, origins, multiple, column_axis, slide)
                 _fill_system(positions, rotations, jacobian_rows, poses[n], child, parent, component, task_rows,
                              is_angular, free, residual, matrices[n])
                 norms[n] = _largest(residual)

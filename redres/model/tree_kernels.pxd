@@ -10,6 +10,6 @@ cdef void configuration_states(const double[:] q, const Py_ssize_t[:] parents, c
                                double[:, ::1] joint_origins, double[:, ::1] joint_axes, double[:, ::1] positions,
                                double[:, :, ::1] rotations, double[::1] jacobian, double[:, ::1] axes,
                                double[:, ::1] origins, const Py_ssize_t[:] multiple,
-                               const Py_ssize_t[:] column_axis) noexcept nogil
+                               const Py_ssize_t[:] column_axis, const double[:] slide) noexcept nogil
 
 cdef const unsigned char[:] flags(object mask)

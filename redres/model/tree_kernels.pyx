@@ -38,15 +38,17 @@ cdef void configuration_states(const double[:] q, const Py_ssize_t[:] parents, c
                                double[:, ::1] joint_origins, double[:, ::1] joint_axes, double[:, ::1] positions,
                                double[:, :, ::1] rotations, double[::1] jacobian, double[:, ::1] axes,
                                double[:, ::1] origins, const Py_ssize_t[:] multiple,
-                               const Py_ssize_t[:] column_axis) noexcept nogil:
+                               const Py_ssize_t[:] column_axis, const double[:] slide) noexcept nogil:
     """One configuration's frame states (see :func:`frame_states`); ``joint_rotations`` (joints, 9),
     ``joint_origins`` and ``joint_axes`` (joints, 3) are scratch whose row 0 (the universe) holds
-    I, 0, 0. Only the ``fill_place`` entries of ``jacobian`` are written. A joint of several
-    velocities is placed at R_p R0 (R(q), t(q)); its columns' axes are the columns ``column_axis``
-    of its rotation."""
+    I, 0, 0. Only the ``fill_place`` entries of ``jacobian`` are written. A step shifts by
+    ``slide`` times q along its axis (prismatic 1, helical the pitch [m/rad]); one of several
+    velocities is placed at R_p R0 (R(q), t(q)) and its columns' axes are the columns
+    ``column_axis`` of its rotation."""
     cdef Py_ssize_t joints = parents.shape[0], frames = frame_joint.shape[0], nv = column_joint.shape[0]
     cdef Py_ssize_t i, r, col, s, e, k, pair, parent, joint, frame
-    cdef double angle, sine, versine, value, x, y, z, w, scale
+    cdef double angle, sine, versine, value, x, y, z, w, scale, shifting
+    cdef bint turning
     cdef double shift[3]
     cdef double moved[11]
     cdef double local[9]
@@ -71,7 +73,7 @@ cdef void configuration_states(const double[:] q, const Py_ssize_t[:] parents, c
                 placed[3 * r + col] = moved[col]
                 joint_rotations[i, 3 * r + col] = moved[col] + sine * moved[3 + col] + versine * moved[6 + col]
             joint_axes[i, r] = moved[9]
-            joint_origins[i, r] = joint_origins[parent, r] + moved[10] + (0.0 if revolute[i] else moved[9] * angle)
+            joint_origins[i, r] = joint_origins[parent, r] + moved[10] + moved[9] * angle * slide[i]
         if multiple[i]:  # R_p R0 R(q) and t_p + R_p t0 + R_p R0 t(q)
             if multiple[i] == 1 or multiple[i] == 2:  # q = [(t), x, y, z, w]
                 k = idx_q[i] + (3 if multiple[i] == 2 else 0)
@@ -114,14 +116,19 @@ cdef void configuration_states(const double[:] q, const Py_ssize_t[:] parents, c
     for e in range(fill_place.shape[0]):
         k, pair = fill_component[e], fill_pair[e]
         col, frame = pair_column[pair], pair_frame[pair]
-        if column_axis[col] >= 3 or (column_axis[col] < 0 and not revolute[column_joint[col]]):
-            value = axes[col, k] if k < 3 else 0.0
-        elif k < 3:
-            for r in range(3):
-                offset[r] = positions[frame, r] - origins[col, r]
-            value = _cross_component(&axes[col, 0], offset, k)
+        if column_axis[col] >= 0:  # [w x (p - o) + slide w; w] (turning), [w; 0] (sliding)
+            turning = column_axis[col] < 3
+            shifting = 0.0 if turning else 1.0
         else:
-            value = axes[col, k - 3]
+            turning, shifting = revolute[column_joint[col]], slide[column_joint[col]]
+        if k >= 3:
+            value = axes[col, k - 3] if turning else 0.0
+        else:
+            value = shifting * axes[col, k]
+            if turning:
+                for r in range(3):
+                    offset[r] = positions[frame, r] - origins[col, r]
+                value += _cross_component(&axes[col, 0], offset, k)
         jacobian[fill_place[e]] = value
 
 
@@ -130,12 +137,14 @@ def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssi
                  const double[:, :, :] frame_constants, const Py_ssize_t[:] column_joint,
                  const Py_ssize_t[:] pair_frame, const Py_ssize_t[:] pair_column,
                  const Py_ssize_t[:] fill_component, const Py_ssize_t[:] fill_pair, const Py_ssize_t[:] fill_place,
-                 const Py_ssize_t[:] multiple, const Py_ssize_t[:] column_axis, Py_ssize_t jacobian_size):
+                 const Py_ssize_t[:] multiple, const Py_ssize_t[:] column_axis, const double[:] slide,
+                 Py_ssize_t jacobian_size):
     """Frame placements and LWA Jacobians at configurations q (N, nq).
 
     Args:
-        parents, idx_q, revolute, unbounded: Per joint (index 0: the universe): parent joint, first
-            configuration entry, whether it is revolute (else prismatic) and unbounded (its
+        parents, idx_q, revolute, unbounded: Per step of the chain (a joint, or one of the steps
+            of a universal, ZYX, translation or composite joint; index 0: the universe): parent
+            step, configuration entry, whether it turns (else it slides) and is unbounded (its
             configuration (cos, sin) of the angle).
         constants: Per joint, the columns of [R0, R0 K, R0 K^2, R0 a, t0] (K: the axis' cross
             matrix), shape (njoints, 11, 3).
@@ -149,6 +158,8 @@ def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssi
             axis is zero.
         column_axis: Per velocity column, -1 (the joint's axis), k = 0-2 a rotation about axis k
             of the joint's moved frame, k = 3-5 a translation along its axis k - 3.
+        slide: Per step, its shift along its axis per unit of q (1 prismatic, the pitch [m/rad]
+            of a helical joint, 0 revolute).
 
     Returns:
         Frame positions (N, F, 3), rotations (N, F, 3, 3), Jacobians (N, F * 6 * nv), world axes
@@ -170,14 +181,14 @@ def frame_states(const double[:, :] q, const Py_ssize_t[:] parents, const Py_ssi
             configuration_states(q[n], parents, idx_q, is_revolute, is_unbounded, constants, frame_joint,
                                  frame_constants, column_joint, pair_frame, pair_column, fill_component, fill_pair,
                                  fill_place, joint_rotations, joint_origins, joint_axes, positions[n], rotations[n],
-                                 jacobians[n], axes[n], origins[n], multiple, column_axis)
+                                 jacobians[n], axes[n], origins[n], multiple, column_axis, slide)
     return result
 
 
 def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] axes, const double[:, :, :] origins,
                        const double[:, :, :] velocity, const Py_ssize_t[:] column_order,
                        const Py_ssize_t[:] column_parent, const Py_ssize_t[:] column_body, column_revolute,
-                       const Py_ssize_t[:] frame_column,
+                       const double[:] column_slide, const Py_ssize_t[:] frame_column,
                        const Py_ssize_t[:] pair_frame, const Py_ssize_t[:] pair_column,
                        const Py_ssize_t[:] source_component, const Py_ssize_t[:] source_pair,
                        const Py_ssize_t[:] place, Py_ssize_t size):
@@ -188,7 +199,8 @@ def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] ax
         column_order, column_parent: The velocity columns, parents first, and each one's parent
             column (nv: the universe, at rest); the columns of a spherical joint are a chain.
         column_body: The column whose body each column's axis is fixed in (its joint's last).
-        column_revolute: Whether each column's joint is revolute (nv,).
+        column_revolute, column_slide: Whether each column turns, and its shift per unit (nv,):
+            the columns [w x (p - o) + slide w; w] (turning) or [slide w; 0].
         frame_column: The column of each frame's joint (nv for the universe).
         source_component, source_pair, place: Entries to fill: component 0-5, (frame, column) pair
             and place in the flat output of a configuration and velocity.
@@ -216,14 +228,14 @@ def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] ax
                     for r in range(3):
                         axis[r], origin[r] = axes[n, col, r], origins[n, col, r]
                     if revolute[col]:
-                        _cross_into(offset, origin, axis)  # o x w: the linear part at the world origin
+                        _cross_into(offset, origin, axis)  # o x w + slide w: the linear part at the world origin
                         for r in range(3):
                             omega[col, r] = omega[parent, r] + axis[r] * rate
-                            linear[col, r] = linear[parent, r] + offset[r] * rate
+                            linear[col, r] = linear[parent, r] + (offset[r] + column_slide[col] * axis[r]) * rate
                     else:
                         for r in range(3):
                             omega[col, r] = omega[parent, r]
-                            linear[col, r] = linear[parent, r] + axis[r] * rate
+                            linear[col, r] = linear[parent, r] + column_slide[col] * axis[r] * rate
                     _cross_into(offset, &omega[col, 0], origin)
                     for r in range(3):
                         origin_velocity[col, r] = linear[col, r] + offset[r]
@@ -234,10 +246,10 @@ def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] ax
                 for e in range(place.shape[0]):
                     k, pair = source_component[e], source_pair[e]
                     col, frame = pair_column[pair], pair_frame[pair]
-                    if not revolute[col]:
-                        value = turning[col, k] if k < 3 else 0.0
-                    elif k >= 3:
-                        value = turning[col, k - 3]
+                    if k >= 3:
+                        value = turning[col, k - 3] if revolute[col] else 0.0
+                    elif not revolute[col]:
+                        value = column_slide[col] * turning[col, k]
                     else:
                         body = frame_column[frame]
                         for r in range(3):
@@ -247,6 +259,6 @@ def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] ax
                             frame_velocity[r] += linear[body, r] - origin_velocity[col, r]
                             offset[r] = positions[n, frame, r] - origins[n, col, r]
                         value = (_cross_component(&turning[col, 0], offset, k)
-                                 + _cross_component(axis, frame_velocity, k))
+                                 + _cross_component(axis, frame_velocity, k) + column_slide[col] * turning[col, k])
                     out[n, d, place[e]] = value
     return result

@@ -16,14 +16,18 @@ velocity in its own frame) is R_i = R_p R0 R(q) and has three revolute columns a
 R_i through its centre; their variations turn with the joint's body (its angular velocity after
 all three). A free-flyer (q = (t, quaternion)) and a planar joint (q = (x, y, cos, sin)) add
 translation columns along the axes of R_i (prismatic ones, turning with the body), their
-configurations moved by exp6 and SE(2)'s exp as Pinocchio's. A model with any other joint type
-falls back to Pinocchio, one configuration at a time, with the same results.
+configurations moved by exp6 and SE(2)'s exp as Pinocchio's. A helical joint of pitch h turns as a
+revolute joint and shifts by h q along its axis, its column [w x (p - o) + h w; w]. Universal,
+ZYX-angle (SphericalZYX), translation and composite joints are chains of such one-velocity steps
+at one place (each axis turned by the steps before it), so that their Jacobian variations are the
+time derivatives (Pinocchio's leave out the derivative of these joints' motion subspaces). A model
+with any other joint type (ellipsoid, mimic) falls back to Pinocchio, one configuration at a time.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -38,6 +42,13 @@ along an axis of their own frame: (revolute?, axis, unbounded?)."""
 _UNALIGNED = {"JointModelRevoluteUnaligned": (True, False), "JointModelPrismaticUnaligned": (False, False),
               "JointModelRevoluteUnboundedUnaligned": (True, True)}
 """The same along any axis: (revolute?, unbounded?)."""
+_HELICAL = {f"JointModelH{name}": axis for name, axis in zip("XYZ", np.eye(3))}
+"""Helical joints along an axis of their own frame (a turn by q [rad] and a shift of pitch * q [m])."""
+_CHAINS = {"JointModelSphericalZYX": (np.eye(3)[[2, 1, 0]], True),
+           "JointModelTranslation": (np.eye(3), False)}
+"""Joints that are chains of one-velocity steps at one place: ZYX Euler angles q = (z, y, x) [rad]
+(R = Rz Ry Rx, each angle's column a rotation about its axis after the ones before), translation
+q = (x, y, z) [m] along the axes of its frame: (the steps' axes, revolute?)."""
 _MULTIPLE = {"JointModelSpherical": (1, (0, 1, 2), (2, 3, 3)),
              "JointModelFreeFlyer": (2, (3, 4, 5, 0, 1, 2), (4, 3, 3, 3, 3, 3)),
              "JointModelPlanar": (3, (3, 4, 2), (5, 3, 3))}
@@ -48,25 +59,77 @@ kernels, each column's axis: 0-2 a rotation about that axis, 3-5 a translation a
 each column's layout code)."""
 
 
+@dataclass(frozen=True)
+class _Segment:
+    """One step of the kernels' chain: a Pinocchio joint is one or several of them (a universal
+    joint two turns, a composite joint its parts), each moved by configuration entries from
+    ``idx_q`` and velocity columns ``idx_v`` to ``idx_v + nv``.
+
+    Attributes:
+        placement: Placement after the previous step (the first: after the joint's placement).
+        axis: Unit axis in the step's frame (zero for a joint of several velocities).
+        revolute: Whether q turns about the axis [rad].
+        slide: Shift along the axis per unit of q (1 prismatic, the pitch [m/rad] helical, else 0).
+        unbounded: q = (cos, sin) of the angle.
+        multiple: 0, or the code of a joint of several velocities (:data:`_MULTIPLE`).
+    """
+
+    placement: pin.SE3
+    axis: np.ndarray
+    revolute: bool
+    slide: float
+    unbounded: bool
+    multiple: int
+    idx_q: int
+    idx_v: int
+    nv: int
+
+
 def _skew(axis: np.ndarray) -> np.ndarray:
     """The matrix K with K b = axis x b, shape (3, 3)."""
     x, y, z = axis
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
-def _native_joint(joint: pin.JointModel) -> tuple[bool, np.ndarray, bool] | None:
-    """(revolute?, unit axis in the joint frame, unbounded?) of a natively supported joint, None for
-    another type; a spherical joint is revolute about each axis of its frame, given a zero axis."""
-    name = joint.shortname()
+def _segments(joint: pin.JointModel) -> list[_Segment] | None:
+    """The steps of a natively supported joint, None for another type (an ellipsoid or mimic joint,
+    or a composite holding one)."""
+    name, identity, q, v = joint.shortname(), pin.SE3.Identity(), joint.idx_q, joint.idx_v
+
+    def one(axis: np.ndarray, revolute: bool, slide: float = 0.0, unbounded: bool = False, at: int = 0) -> _Segment:
+        return _Segment(identity, np.asarray(axis, dtype=float), revolute, slide, unbounded, 0, q + at, v + at, 1)
+
     if name in _MULTIPLE:
-        return True, np.zeros(3), False
-    if name not in _UNALIGNED:
-        return _ALIGNED.get(name)
-    revolute, unbounded = _UNALIGNED[name]
-    data = joint.createData()  # the axis from the (constant) motion subspace: [linear; angular]
-    joint.calc(data, np.array([1.0, 0.0]) if unbounded else np.zeros(1))
-    motion = np.array(data.S, dtype=float).ravel()
-    return revolute, motion[3:] if revolute else motion[:3], unbounded
+        return [_Segment(identity, np.zeros(3), True, 0.0, False, _MULTIPLE[name][0], q, v, joint.nv)]
+    if name in _ALIGNED:
+        revolute, axis, unbounded = _ALIGNED[name]
+        return [one(axis, revolute, 0.0 if revolute else 1.0, unbounded)]
+    if name in _UNALIGNED:
+        revolute, unbounded = _UNALIGNED[name]
+        data = joint.createData()  # the axis from the (constant) motion subspace: [linear; angular]
+        joint.calc(data, np.array([1.0, 0.0]) if unbounded else np.zeros(1))
+        motion = np.array(data.S, dtype=float).ravel()
+        return [one(motion[3:] if revolute else motion[:3], revolute, 0.0 if revolute else 1.0, unbounded)]
+    if name in _HELICAL:
+        return [one(_HELICAL[name], True, joint.extract().pitch)]
+    if name == "JointModelHelicalUnaligned":
+        concrete = joint.extract()
+        return [one(concrete.axis, True, concrete.pitch)]
+    if name == "JointModelUniversal":
+        concrete = joint.extract()
+        return [one(concrete.axis1, True), one(concrete.axis2, True, at=1)]
+    if name in _CHAINS:
+        axes, revolute = _CHAINS[name]
+        return [one(axis, revolute, 0.0 if revolute else 1.0, at=k) for k, axis in enumerate(axes)]
+    if name == "JointModelComposite":
+        concrete, steps = joint.extract(), []
+        for part, placement in zip(concrete.joints, concrete.jointPlacements):
+            inner = _segments(part)
+            if not inner:
+                return None
+            steps += [replace(inner[0], placement=placement * inner[0].placement)] + inner[1:]
+        return steps or None
+    return None
 
 
 def _quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -172,60 +235,72 @@ class TreeKinematics:
         self.frames = tuple(int(f) for f in frames)
         self._data = model.createData()
         self._plans: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        joints = [_native_joint(model.joints[i]) for i in range(1, model.njoints)]
-        self._vectorized = all(joint is not None for joint in joints)
+        steps = [_segments(model.joints[i]) for i in range(1, model.njoints)]
+        self._vectorized = all(step is not None for step in steps)
         if not self._vectorized:
             return
-        native = [joint for joint in joints if joint is not None]  # all of them
-        # per joint (index 0: the universe): parent, configuration entry, revolute?, and the columns of
-        # [R0, R0 K, R0 K^2, R0 a, t0] for placement (R0, t0) and axis a (K: a's cross matrix)
-        self._parents = np.array(model.parents, dtype=np.int64)
-        self._idx_q = np.array([0] + [model.joints[i].idx_q for i in range(1, model.njoints)], dtype=np.int64)
-        self._revolute = np.array([False] + [joint[0] for joint in native])
-        self._unbounded = np.array([False] + [joint[2] for joint in native])
-        self._constants = np.zeros((model.njoints, 11, 3))
+        # the kernels' chain of steps (index 0: the universe), parents first; body[i]: the step that
+        # carries joint i's body (its last)
+        segments: list[_Segment] = [_Segment(pin.SE3.Identity(), np.zeros(3), False, 0.0, False, 0, 0, 0, 0)]
+        parents, body = [0], [0]
         for i in range(1, model.njoints):
-            rotation, axis = model.jointPlacements[i].rotation, native[i - 1][1]
+            for k, segment in enumerate(steps[i - 1] or []):
+                if k == 0:
+                    segment = replace(segment, placement=model.jointPlacements[i] * segment.placement)
+                parents.append(body[model.parents[i]] if k == 0 else len(segments) - 1)
+                segments.append(segment)
+            body.append(len(segments) - 1)
+        # per step: parent, configuration entry, revolute?, unbounded?, slide, and the columns of
+        # [R0, R0 K, R0 K^2, R0 a, t0] for placement (R0, t0) and axis a (K: a's cross matrix)
+        self._parents = np.array(parents, dtype=np.int64)
+        self._idx_q = np.array([segment.idx_q for segment in segments], dtype=np.int64)
+        self._revolute = np.array([segment.revolute for segment in segments])
+        self._unbounded = np.array([segment.unbounded for segment in segments])
+        self._slide = np.array([segment.slide for segment in segments])
+        self._multiple = np.array([segment.multiple for segment in segments], dtype=np.int64)
+        self._constants = np.zeros((len(segments), 11, 3))
+        for i, segment in enumerate(segments[1:], start=1):
+            rotation, axis = segment.placement.rotation, segment.axis
             skew = _skew(axis)
             self._constants[i] = np.column_stack([rotation, rotation @ skew, rotation @ skew @ skew,
-                                                  rotation @ axis, model.jointPlacements[i].translation]).T
-        # velocity column c belongs to joint column_joint[c]; a spherical joint's three columns turn about
-        # its frame's axes column_axis[c] (else -1) and form a chain; column_of[j]: joint j's last column
-        kinds = [_MULTIPLE.get(model.joints[i].shortname()) for i in range(1, model.njoints)]
-        self._multiple = np.array([0] + [0 if kind is None else kind[0] for kind in kinds], dtype=np.int64)
+                                                  rotation @ axis, segment.placement.translation]).T
+        # velocity column c belongs to step column_joint[c]; the columns of a joint of several velocities
+        # turn about or slide along its frame's axes column_axis[c] (else -1) and form a chain;
+        # column_of[s]: step s's last column
         self._column_joint = np.zeros(model.nv, dtype=np.int64)
         self._column_axis = np.full(model.nv, -1, dtype=np.int64)
-        self._layout = np.zeros(model.nv, dtype=np.int64)  # 0 vector, 1 (cos, sin), 2-3 a quaternion's columns
-        columns_of: dict[int, list[int]] = {0: []}
-        for i in range(1, model.njoints):
-            first = model.joints[i].idx_v
-            columns_of[i] = list(range(first, first + model.joints[i].nv))
-            self._column_joint[columns_of[i]] = i
-            kind = kinds[i - 1]
-            if kind is not None:
-                self._column_axis[columns_of[i]] = kind[1]
-                self._layout[columns_of[i]] = kind[2]
-            elif self._unbounded[i]:
-                self._layout[first] = 1
-        column_of = {i: columns[-1] for i, columns in columns_of.items() if columns}
-        column_of[0] = model.nv  # the universe, at rest
-        self._column_body = np.array([column_of[int(j)] for j in self._column_joint], dtype=np.int64)
+        self._layout = np.zeros(model.nv, dtype=np.int64)  # 0 vector, 1 (cos, sin), 2-5 a multiple's columns
+        column_of = {0: model.nv}  # the universe, at rest
+        for s, segment in enumerate(segments[1:], start=1):
+            columns = list(range(segment.idx_v, segment.idx_v + segment.nv))
+            self._column_joint[columns] = s
+            column_of[s] = columns[-1]
+            if segment.multiple:
+                kind = _MULTIPLE[next(name for name, k in _MULTIPLE.items() if k[0] == segment.multiple)]
+                self._column_axis[columns] = kind[1]
+                self._layout[columns] = kind[2]
+            elif segment.unbounded:
+                self._layout[columns] = 1
+        self._column_body = np.array([column_of[int(s)] for s in self._column_joint], dtype=np.int64)
         self._column_revolute = np.where(self._column_axis < 0, self._revolute[self._column_joint],
                                          self._column_axis < 3)
-        self._column_order = np.array([c for i in range(1, model.njoints) for c in columns_of[i]],
-                                      dtype=np.int64)  # parents first
+        self._column_slide = np.where(self._column_axis < 0, self._slide[self._column_joint],
+                                      (self._column_axis >= 3).astype(float))
+        self._column_order = np.array([c for segment in segments[1:]
+                                       for c in range(segment.idx_v, segment.idx_v + segment.nv)], dtype=np.int64)
         self._column_parent = np.array([column_of[int(self._parents[self._column_joint[c]])]
-                                        if c == columns_of[int(self._column_joint[c])][0] else c - 1
+                                        if c == segments[int(self._column_joint[c])].idx_v else c - 1
                                         for c in range(model.nv)], dtype=np.int64)
         # frames: their parent joints and the columns of their [R0 | t0] placements, (F, 4, 3)
         parent_joints = [model.frames[f].parentJoint for f in self.frames]
-        self._frame_joint = np.array(parent_joints, dtype=np.int64)
-        self._frame_column = np.array([column_of[j] for j in parent_joints], dtype=np.int64)
+        self._frame_joint = np.array([body[j] for j in parent_joints], dtype=np.int64)
+        self._frame_column = np.array([column_of[body[j]] for j in parent_joints], dtype=np.int64)
         self._frame_constants = np.array([np.column_stack([model.frames[f].placement.rotation,
                                                            model.frames[f].placement.translation]).T
                                           for f in self.frames]).reshape(len(self.frames), 4, 3)
         # the nonzero Jacobian columns, (frame slot, column) pairs
-        pairs = [(s, c) for s, joint in enumerate(parent_joints) for k in model.supports[joint] for c in columns_of[k]]
+        pairs = [(s, c) for s, joint in enumerate(parent_joints) for k in model.supports[joint] if k
+                 for c in range(model.joints[k].idx_v, model.joints[k].idx_v + model.joints[k].nv)]
         self._pair_frame, self._pair_column = np.array(pairs, dtype=np.int64).reshape(-1, 2).T.copy()
         # the Jacobian entries to fill: (component, pair) and their places in a flat (F, 6, nv)
         wanted = np.ones((len(self.frames), 6), dtype=bool) if rows is None else np.asarray(rows, dtype=bool)
@@ -234,12 +309,12 @@ class TreeKinematics:
             component, pair, (self._pair_frame[pair] * 6 + component) * model.nv + self._pair_column[pair]))
         self.state_arguments = (self._parents, self._idx_q, self._revolute, self._unbounded, self._constants,
                                 self._frame_joint, self._frame_constants, self._column_joint, self._pair_frame,
-                                self._pair_column, *self._fill, self._multiple, self._column_axis)
+                                self._pair_column, *self._fill, self._multiple, self._column_axis, self._slide)
         """The arguments of :func:`~redres.model.tree_kernels.frame_states` after q, but its last."""
 
     @property
     def configuration_layout(self) -> tuple[np.ndarray, np.ndarray]:
-        """For each velocity column, its joint's first configuration entry and its kind: 0 a vector
+        """For each velocity column, its step's (first) configuration entry and its kind: 0 a vector
         entry, 1 an unbounded revolute joint's angle (q = (cos, sin)), 2, 4 and 5 the first column of
         a spherical, free-flyer and planar joint, 3 their other columns; native trees only."""
         return self._idx_q[self._column_joint], self._layout
@@ -381,7 +456,8 @@ class TreeKinematics:
                    components: np.ndarray) -> np.ndarray:
         variation = tree_kernels.jacobian_variation(
             states.positions, states.joint_axes, states.joint_origins, np.ascontiguousarray(velocity),
-            self._column_order, self._column_parent, self._column_body, self._column_revolute, self._frame_column,
+            self._column_order, self._column_parent, self._column_body, self._column_revolute, self._column_slide,
+            self._frame_column,
             self._pair_frame, self._pair_column, *self._row_plan(slots, components), len(slots) * self.model.nv)
         return variation.reshape(velocity.shape[:2] + (len(slots), self.model.nv))
 
