@@ -72,3 +72,40 @@ def test_newton_steps_solve_each_system_and_mark_the_singular_ones() -> None:
     np.testing.assert_allclose(steps[regular], -np.linalg.solve(matrices[regular], residuals[regular][:, :, None])[:, :, 0],
                                rtol=1e-10, atol=1e-12)
     assert np.all(np.isinf(steps[2]))
+
+
+def test_redundancy_derivatives_against_their_dense_formulas() -> None:
+    """The kernel, which forms dC_j Phi from dC_j's nonzero rows only, against the dense products of
+    its formulas in numpy, on random systems whose variations have zero rows and zero entries (as a
+    leg's tangent leaves the other legs' loops unchanged) and on dense ones; curvatures for the first 3."""
+    rng = np.random.default_rng(11)
+    count, rows, nv, m = 5, 6, 8, 2
+    unknown_v, redundant_v = np.array([0, 2, 3, 4, 6, 7]), np.array([1, 5])
+    other_rows = np.array([2, 4])  # unknown_v[other_rows]: the non-redundant actuators' columns 3 and 6
+    others, redundant = np.array([0, 1]), np.array([2, 3])
+    systems = rng.standard_normal((count, rows, nv))
+    inverses, maps, regular = map_kernels.tangent_maps(systems, unknown_v, redundant_v, m)
+    assert regular
+    variations = rng.standard_normal((count, 2, rows, nv))
+    variations[:3, 0, [0, 3, 5]] = 0.0  # whole rows zero
+    variations[:3, 1] *= rng.uniform(size=(3, rows, nv)) < 0.3  # scattered entries
+    variations[:3, 1, -m:] = 0.0  # the task rows unchanged
+    jacobian, derivatives, curvatures, regular = map_kernels.redundancy_derivatives(
+        inverses, maps, np.ascontiguousarray(variations[:, :, :-m]), np.ascontiguousarray(variations[:, :, -m:]),
+        unknown_v, other_rows, unknown_v[other_rows], others, redundant, 3)
+    assert regular
+    p_matrix, q_matrix = maps[:, unknown_v[other_rows], :m], maps[:, unknown_v[other_rows], m:]
+    j_theta = np.linalg.inv(p_matrix)
+    j_zeta = -j_theta @ q_matrix
+    np.testing.assert_allclose(jacobian[:, :, others], j_theta, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(jacobian[:, :, redundant], j_zeta, rtol=1e-12, atol=1e-12)
+    d_phi = -inverses[:, None] @ variations @ maps[:, None]  # (N, Nr, R, m + Nr): d Phi's unknown rows
+    d_p, d_q = d_phi[:, :, other_rows, :m], d_phi[:, :, other_rows, m:]
+    d_theta = -j_theta[:, None] @ d_p @ j_theta[:, None]
+    d_zeta = -(d_theta @ q_matrix[:, None] + j_theta[:, None] @ d_q)
+    np.testing.assert_allclose(derivatives[:, :, :, others], d_theta, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(derivatives[:, :, :, redundant], d_zeta, rtol=1e-10, atol=1e-12)
+    expected = np.zeros((3, nv, 2, 2))
+    expected[:, unknown_v] = np.transpose(d_phi[:3, :, :, m:], (0, 2, 3, 1))  # [k, r, i, j] = dPhi_j[r, m + i]
+    expected = 0.5 * (expected + np.swapaxes(expected, 2, 3))
+    np.testing.assert_allclose(curvatures, expected, rtol=1e-10, atol=1e-12)

@@ -48,19 +48,52 @@ def test_inverse_kinematics_path_matches_the_closed_forms(robots, variant):
     _check_against_closed_forms(robot, q, task.poses[rows], zeta)
 
 
+def _closed_form_jacobian(pose, zeta):
+    """J in task coordinates from the Plücker form: the coordinates' rates are (Xdot, J_log(theta) R^T
+    omega), with Pinocchio's Jlog3."""
+    a, b = hexapod.singularity_matrices(pose, zeta)
+    twist = np.linalg.solve(a, b)  # (Xdot, omega) per actuator rate (l, zeta)
+    r = hexapod.rotation(pose[3:])
+    return np.vstack([twist[:3], pin.Jlog3(r) @ r.T @ twist[3:]])
+
+
 def test_jacobian_matches_the_closed_form(robots):
-    """J = A^-1 B of redres in task coordinates against the Plücker form: the coordinates' rates are
-    (Xdot, J_log(theta) R^T omega), with Pinocchio's Jlog3."""
+    """J = A^-1 B of redres in task coordinates against the Plücker form."""
     robot = robots["6-PUPS"]
     generator = np.random.default_rng(6)
     for pose in _task(robot).poses[::300]:
         zeta = generator.uniform(-0.08, 0.08, 6)
         q = robot.inverse_kinematics(pose, zeta)
-        a, b = hexapod.singularity_matrices(pose, zeta)
-        twist = np.linalg.solve(a, b)  # (Xdot, omega) per actuator rate (l, zeta)
-        r = hexapod.rotation(pose[3:])
-        rates = np.vstack([twist[:3], pin.Jlog3(r) @ r.T @ twist[3:]])
-        np.testing.assert_allclose(robot.jacobian(q), rates, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(robot.jacobian(q), _closed_form_jacobian(pose, zeta), rtol=0, atol=1e-9)
+
+
+def test_redundancy_derivatives_match_the_closed_form(robots):
+    """dJ/dzeta_j against central differences of the Plücker J in zeta at fixed pose, and the self-motion's
+    tangents V and curvatures W on the legs and U joints against first and second central differences
+    of the closed-form leg lengths and U angles (each carriage moves its own leg only: the kernels skip
+    the other legs' rows)."""
+    robot = robots["6-PUPS"]
+    pose, zeta = _task(robot).poses[300], np.array([0.05, -0.03, 0.02, 0.06, -0.04, 0.01])
+    q = robot.inverse_kinematics(pose, zeta)
+    maps = robot.redundancy_derivatives(q, curvatures=True)
+    names = [f"{prefix}_{i}" for prefix in ("l", "u1", "u2") for i in range(1, 7)]
+    columns = [robot.model.joints[robot.model.getJointId(name)].idx_v for name in names]
+
+    def closed_form_joints(z):
+        return np.concatenate([hexapod.leg_lengths(pose, z), *hexapod.u_angles(pose, z)])
+
+    h = 1e-4
+    for j in range(6):
+        step = h * np.eye(6)[j]
+        central = (_closed_form_jacobian(pose, zeta + step) - _closed_form_jacobian(pose, zeta - step)) / (2 * h)
+        np.testing.assert_allclose(maps.derivatives[j], central, rtol=0, atol=1e-6 * np.abs(central).max())
+        tangent = (closed_form_joints(zeta + step) - closed_form_joints(zeta - step)) / (2 * h)
+        np.testing.assert_allclose(maps.tangents[columns, j], tangent, rtol=0, atol=1e-7)
+        for i in range(6):
+            other = h * np.eye(6)[i]
+            second = (closed_form_joints(zeta + step + other) - closed_form_joints(zeta + step - other)
+                      - closed_form_joints(zeta - step + other) + closed_form_joints(zeta - step - other)) / (4 * h * h)
+            np.testing.assert_allclose(maps.curvatures[columns, i, j], second, rtol=0, atol=3e-6)
 
 
 def test_det_a_changes_sign_where_the_closed_form_does(robots):

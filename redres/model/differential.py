@@ -146,7 +146,7 @@ def redundancy_derivatives(robot: RobotModel, q: np.ndarray, curvatures: bool | 
     d_loops, d_task = data.equations.jacobian_variation(data.tree, states, np.swapaxes(tangents, 1, 2))
     count = 0 if not curvatures else len(configurations) if curvatures is True else int(curvatures)
     jacobian, derivatives, second, regular = map_kernels.redundancy_derivatives(
-        inverse, maps, np.concatenate([d_loops, d_task], axis=2), layout.unknown_v, layout.other_rows,
+        inverse, maps, np.ascontiguousarray(d_loops), np.ascontiguousarray(d_task), layout.unknown_v, layout.other_rows,
         robot.actuated_v[layout.other_actuators], layout.other_actuators, layout.redundant_actuators, count)
     if not regular:
         raise np.linalg.LinAlgError("singular forward-kinematics Jacobian (type-II singularity)")

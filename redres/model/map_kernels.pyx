@@ -146,14 +146,21 @@ def tangent_maps(const double[:, :, :] systems, const Py_ssize_t[:] unknown_v, c
 
 
 def redundancy_derivatives(const double[:, :, :] inverses, const double[:, :, :] maps,
-                           const double[:, :, :, :] variations, const Py_ssize_t[:] unknown_v,
-                           const Py_ssize_t[:] other_rows, const Py_ssize_t[:] other_v, const Py_ssize_t[:] others,
-                           const Py_ssize_t[:] redundant, Py_ssize_t curved):
+                           const double[:, :, :, ::1] loop_variations, const double[:, :, :, ::1] task_variations,
+                           const Py_ssize_t[:] unknown_v, const Py_ssize_t[:] other_rows, const Py_ssize_t[:] other_v,
+                           const Py_ssize_t[:] others, const Py_ssize_t[:] redundant, Py_ssize_t curved):
     r"""J, dJ/dzeta and the curvatures W from :func:`tangent_maps` and the variations of C.
+
+    Each :math:`dC_j \Phi` is formed from dC_j's nonzero entries and rows only, and
+    :math:`d\Phi_j = -S^{-1} dC_j \Phi` on the rows that J needs (all rows, for the curvatures'
+    configurations): a redundant joint moves its own leg at fixed pose, so dC_j is zero outside
+    the rows of the loops it closes. The sums run in the order of the dense products, so the
+    results are theirs to the last bit.
 
     Args:
         inverses, maps: S^-1 (N, R, R) and :math:`\Phi` (N, nv, m + Nr).
-        variations: dC along each tangent :math:`v_j` (N, Nr, R, nv).
+        loop_variations, task_variations: dC along each tangent :math:`v_j`, the loop rows
+            (N, Nr, R - m, nv) and the task rows (N, Nr, m, nv).
         unknown_v: The unknown velocity columns (R,); other_rows: the non-redundant actuators'
             places among them (m,); other_v: those actuators' velocity columns (m,).
         others, redundant: Actuator-order columns of the non-redundant and redundant actuators.
@@ -165,8 +172,11 @@ def redundancy_derivatives(const double[:, :, :] inverses, const double[:, :, :]
     """
     cdef Py_ssize_t count = maps.shape[0], nv = maps.shape[1], columns = maps.shape[2], rows = inverses.shape[1]
     cdef Py_ssize_t m = others.shape[0], nr = redundant.shape[0], actuators = m + nr
-    cdef Py_ssize_t k, a, b, i, j, r, v
-    cdef double value
+    cdef Py_ssize_t loop_rows = loop_variations.shape[2]
+    cdef Py_ssize_t k, a, b, i, j, r, v, c, active, place
+    cdef double value, entry
+    cdef const double* row
+    cdef bint touched
     jacobians_array = np.zeros((count, m, actuators))
     derivatives_array = np.zeros((count, nr, m, actuators))
     curvatures_array = np.zeros((curved, nv, nr, nr))
@@ -179,6 +189,9 @@ def redundancy_derivatives(const double[:, :, :] inverses, const double[:, :, :]
     cdef double[:, ::1] d_p = np.empty((m, m)), d_q = np.empty((m, nr))
     cdef double[:, ::1] half = np.empty((m, m)), d_theta = np.empty((m, m))
     cdef double[:, ::1] d_zeta = np.empty((m, nr)), d_zeta_part = np.empty((m, nr))
+    cdef Py_ssize_t[::1] moved_rows = np.empty(rows, dtype=np.intp)
+    cdef Py_ssize_t[::1] every_row = np.arange(rows, dtype=np.intp)
+    cdef Py_ssize_t wanted_count
     cdef bint regular = True
     with nogil:
         for k in range(count):
@@ -192,10 +205,42 @@ def redundancy_derivatives(const double[:, :, :] inverses, const double[:, :, :]
                     jacobians[k, a, others[b]] = j_theta[a, b]
                 for i in range(nr):
                     jacobians[k, a, redundant[i]] = j_zeta[a, i]
+            wanted_count = rows if k < curved else m
             for j in range(nr):
-                multiply(variations[k, j], maps[k], 1.0, moved)  # d Phi (unknown rows) = -S^-1 dC_j Phi
-                multiply(inverses[k], moved, -1.0, d_phi)
-                _gather_rows(d_phi, other_rows, d_p, d_q)
+                active = 0  # moved = dC_j Phi on the rows where dC_j has entries
+                for r in range(rows):
+                    if r < loop_rows:
+                        row = &loop_variations[k, j, r, 0]
+                    else:
+                        row = &task_variations[k, j, r - loop_rows, 0]
+                    touched = False
+                    for v in range(nv):
+                        entry = row[v]
+                        if entry != 0.0:
+                            if not touched:
+                                for c in range(columns):
+                                    moved[active, c] = 0.0
+                                touched = True
+                            for c in range(columns):
+                                moved[active, c] += entry * maps[k, v, c]
+                    if touched:
+                        moved_rows[active] = r
+                        active += 1
+                for i in range(wanted_count):  # d Phi (unknown rows) = -S^-1 dC_j Phi
+                    place = every_row[i] if k < curved else other_rows[i]
+                    for c in range(columns):
+                        value = 0.0
+                        for a in range(active):
+                            value += inverses[k, place, moved_rows[a]] * moved[a, c]
+                        d_phi[i, c] = -value
+                if k < curved:
+                    _gather_rows(d_phi, other_rows, d_p, d_q)
+                else:
+                    for a in range(m):
+                        for c in range(m):
+                            d_p[a, c] = d_phi[a, c]
+                        for c in range(nr):
+                            d_q[a, c] = d_phi[a, m + c]
                 multiply(d_p, j_theta, 1.0, half)  # dJ_theta = -J_theta dP J_theta
                 multiply(j_theta, half, -1.0, d_theta)
                 multiply(d_theta, q_matrix, -1.0, d_zeta)  # dJ_zeta = -(dJ_theta Q + J_theta dQ)
