@@ -80,7 +80,10 @@ def limits_figure(plan: Plan, limits: Mapping[str, tuple[float, float]]) -> Figu
         axis.axhline(bound, color="k", lw=0.8)
     axis.set_ylabel("(q - lower) / (upper - lower)")
     axis.set_xlabel("t [s]")
-    axis.legend(fontsize=7, ncol=2)
+    if axis.get_legend_handles_labels()[0]:
+        axis.legend(fontsize=7, ncol=2)
+    else:
+        axis.text(0.5, 0.5, "no actuator has both position limits", transform=axis.transAxes, ha="center")
     axis.set_title("actuators within their position limits (0: lower, 1: upper)")
     return figure
 
@@ -106,13 +109,15 @@ def plot_plan(plan: Plan, folder: Path, units: Mapping[str, str] | None = None,
     if plan.zeta.shape[1]:
         written.append(_save(_redundant_panels(plan, units), folder / "redundant_joints.png"))
     redundant = plan.meta.get("redundant_names", [])
-    figure, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    figure, axes = plt.subplots(2 if redundant else 1, 1, figsize=(8, 6), sharex=True, squeeze=False)
+    axes = axes[:, 0]
     for j, name in enumerate(plan.actuated_names):
         axis = axes[1] if name in redundant else axes[0]
         axis.plot(plan.t, plan.actuated[:, j], label=f"{name} [{units.get(name, 'm or rad')}]")
-    axes[0].set_ylabel("the other actuators")
-    axes[1].set_ylabel("redundant joints")
-    axes[1].set_xlabel("t [s]")
+    axes[0].set_ylabel("the other actuators" if redundant else "actuators (no redundancy)")
+    if redundant:
+        axes[1].set_ylabel("redundant joints")
+    axes[-1].set_xlabel("t [s]")
     for axis in axes:
         if axis.lines:
             axis.legend(fontsize=7)

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ClosureNotSatisfied, DescriptionError, FrameNotFound, JointNotFound, MobilityMismatch
-from . import newton
+from . import assembly, newton
 from .closure import LoopConstraint
 from .description import RobotDescription
 from .joint_substitution import open_missing_limits, substitute_joints
@@ -287,6 +287,12 @@ def worst_loop(data: KinematicsData, q: np.ndarray) -> str:
 def assemble_home(data: KinematicsData, joints: JointSets, description: RobotDescription, source: str) -> np.ndarray:
     """The home configuration: ``<home>`` values, then the passive joints closing the loops.
 
+    A description that gives no home value to any actuator (Gepetto's files give none) whose
+    loops cannot close so is mounted as Gepetto's tools mount it: the closed configuration
+    nearest the home guess with every joint free (:func:`~redres.model.assembly.mount`).
+    A configuration that closes the model's rows but not the cuts (a weld half a turn off) is
+    not closed.
+
     Raises:
         DescriptionError: The loops cannot be closed there (names the loop most open).
     """
@@ -295,13 +301,24 @@ def assemble_home(data: KinematicsData, joints: JointSets, description: RobotDes
     for name, value in description.home.items():
         displacement[model.joints[joint_id(model, name, "<redres><home>", source, actuated=False)].idx_v] = value
     q = pin.integrate(model, pin.neutral(model), displacement)
+    passive = np.setdiff1d(np.arange(model.nv), joints.actuated_v)
+    loops = data.equations.loops
     try:
-        return newton.close(data, q, np.setdiff1d(np.arange(model.nv), joints.actuated_v))[0]
+        closed = newton.close(data, q, passive)[0]
+        residual = assembly.open_by(model, loops, closed)
+        if residual < 1e-9:
+            return closed
     except ClosureNotSatisfied as error:
-        raise DescriptionError(
-            f"the loops cannot be closed near the home configuration (residual {error.residual:.3g} "
-            f"after Newton with the actuators at their home values; worst loop {worst_loop(data, q)}): "
-            "check the <constraint> origins and the <redres><home> values", file=source) from None
+        residual = error.residual
+    how = "after Newton with the actuators at their home values"
+    if not set(joints.actuated_names) & set(description.home):
+        try:
+            return newton.close(data, assembly.mount(model, loops, q), passive)[0]
+        except ClosureNotSatisfied as error:
+            residual, how = error.residual, "with every joint free, from the home values"
+    raise DescriptionError(
+        f"the loops cannot be closed near the home configuration (residual {residual:.3g} {how}; worst loop "
+        f"{worst_loop(data, q)}): check the <constraint> origins and the <redres><home> values", file=source)
 
 
 def sample_configurations(data: KinematicsData, q_home: np.ndarray) -> list[np.ndarray]:
