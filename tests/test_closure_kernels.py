@@ -5,6 +5,7 @@ Newton on Pinocchio's kinematics (the path of robots with other joint types): sa
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import redres
@@ -83,6 +84,131 @@ def test_closing_the_loops_alone(monkeypatch) -> None:
     assert np.abs(robot.loop_residual(q)).max() < 1e-11
 
 
+def _numbers(values) -> str:
+    """Numbers as a URDF attribute."""
+    return " ".join(repr(float(v)) for v in values)
+
+
+def spatial_loop_urdf(kind: str, seed: int | None = None) -> str:
+    """A spatial loop of two legs: a chain of revolute joints j1-j6 (j1-j7 for a fixed cut) from the
+    world and one revolute joint jb, the chain's end cut onto jb's link at their home placement, by
+    a revolute (5 rows) or fixed cut (6 rows); j1 and jb actuated, the task x y of a point on l3."""
+    rng = np.random.default_rng(32 if seed is None else seed)  # the default: a well-conditioned loop of each kind
+    count = 6 if kind == "revolute" else 7
+    joints, home = [], {}
+    for k, name in enumerate([f"j{k}" for k in range(1, count + 1)] + ["jb"], start=1):
+        axis = rng.standard_normal(3)
+        axis /= np.linalg.norm(axis)
+        xyz = rng.uniform(-0.15, 0.15, 3) + (np.array([0.0, 0.0, 0.1]) if k == 1 else np.zeros(3))
+        rpy = rng.uniform(-1.0, 1.0, 3)
+        parent = "world" if name in ("j1", "jb") else f"l{k - 1}"
+        home[name] = float(rng.uniform(-0.5, 0.5))
+        joints.append(f'<link name="l{name[1:]}"/><joint name="{name}" type="revolute"><parent link="{parent}"/>'
+                      f'<child link="l{name[1:]}"/><origin xyz="{_numbers(xyz)}" rpy="{_numbers(rpy)}"/>'
+                      f'<axis xyz="{_numbers(axis)}"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>')
+    body = "".join(joints) + ('<link name="effector"/><joint name="effector_joint" type="fixed"><parent link="l3"/>'
+                              '<child link="effector"/><origin xyz="0.05 0.02 0.01" rpy="0 0 0"/></joint>')
+    tree = pin.buildModelFromXML(f'<robot name="tree"><link name="world"/>{body}</robot>')
+    data = tree.createData()
+    pin.framesForwardKinematics(tree, data, np.array([home[tree.names[i]] for i in range(1, tree.njoints)]))
+    end = data.oMf[tree.getFrameId("lb")].inverse() * data.oMf[tree.getFrameId(f"l{count}")] * pin.SE3(
+        np.eye(3), np.array([0.1, 0.0, 0.0]))
+    axes = ('<parent_axis xyz="0 0 1"/>', '<child_axis xyz="0 0 1"/>') if kind == "revolute" else ("", "")
+    cut = (f'<constraint name="cut" type="{kind}"><parent link="lb"/><parent_origin xyz="{_numbers(end.translation)}"'
+           f' rpy="{_numbers(pin.rpy.matrixToRpy(end.rotation))}"/>{axes[0]}'
+           f'<child link="l{count}"/><child_origin xyz="0.1 0 0" rpy="0 0 0"/>{axes[1]}</constraint>')
+    transmissions = "".join(
+        f'<transmission name="{name}_transmission"><type>transmission_interface/SimpleTransmission</type>'
+        f'<joint name="{name}"><hardwareInterface>hardware_interface/PositionJointInterface</hardwareInterface>'
+        f'</joint><actuator name="{name}_motor"><mechanicalReduction>1</mechanicalReduction></actuator>'
+        '</transmission>' for name in ("j1", "jb"))
+    values = "".join(f'<joint name="{name}" value="{value!r}"/>' for name, value in home.items())
+    return (f'<robot name="spatial_{kind}_loop"><link name="world"/>{body}{cut}{transmissions}'
+            f'<redres><task frame="effector" coordinates="x y"/><home>{values}</home></redres></robot>')
+
+
+@pytest.fixture(scope="module", params=["revolute", "fixed"])
+def spatial_loop(request, tmp_path_factory) -> redres.RobotModel:
+    """A spatial loop whose kept rows include its cut's rotation rows (2 of a revolute cut, 3 of a fixed one)."""
+    path = tmp_path_factory.mktemp("loops") / f"spatial_{request.param}.urdf"
+    path.write_text(spatial_loop_urdf(request.param))
+    robot = redres.load(path)
+    (loop,) = robot.equations.loops
+    assert loop.type == request.param and list(loop.kept) == list(range(loop.size))
+    return robot
+
+
+def test_rotation_rows_match_the_general_path(spatial_loop: redres.RobotModel) -> None:
+    """Off the closed set (random q): the compiled loop and task rows, and their variations along
+    tangents, against each cut's own residual, Jacobian and variation in numpy."""
+    robot = spatial_loop
+    rng = np.random.default_rng(13)
+    q = robot.q_home + 0.3 * rng.standard_normal((9, robot.model.nq))
+    poses = robot.pose(q) + 0.05 * rng.standard_normal((9, 2))
+    states = robot.data.states(q)
+    general = ClosureEquations(robot.model.nv, robot.equations.loops, robot.equations.task)
+    assert robot.equations.fast and not general.fast
+    residual, matrix = robot.equations.system(states, poses)
+    expected_residual, expected_matrix = general.system(states, poses)
+    assert np.abs(expected_residual[:, 3:-2]).min() > 1e-3  # the rotation rows are not closed
+    np.testing.assert_allclose(residual, expected_residual, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(matrix, expected_matrix, rtol=0, atol=1e-15)
+    velocity = rng.standard_normal((9, 2, robot.model.nv))
+    loops, task = robot.equations.jacobian_variation(robot.data.tree, states, velocity)
+    expected_loops, expected_task = general.jacobian_variation(robot.data.tree, states, velocity)
+    np.testing.assert_allclose(loops, expected_loops, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(task, expected_task, rtol=0, atol=1e-13)
+
+
+def test_rotation_rows_jacobian_is_their_derivative_when_closed(spatial_loop: redres.RobotModel) -> None:
+    """On the closed set, the compiled rows' Jacobian against central differences of their residual
+    (the rows' Jacobian is exact there), and its variation against differences of the Jacobian."""
+    robot = spatial_loop
+    rng = np.random.default_rng(14)
+    q = robot.q_home
+    tangent = rng.standard_normal(robot.model.nv)
+    eps = 1e-6
+    ahead, behind = (robot.data.tree.integrate(q[None], sign * eps * tangent[None]) for sign in (1, -1))
+    states = robot.data.states(q[None])
+    _, matrix = robot.equations.loop_terms(states)
+    residuals = [robot.equations.loop_terms(robot.data.tree.evaluate(x))[0][0] for x in (ahead, behind)]
+    np.testing.assert_allclose(matrix[0] @ tangent, (residuals[0] - residuals[1]) / (2 * eps), rtol=0, atol=1e-8)
+    variation = robot.equations.jacobian_variation(robot.data.tree, states, tangent[None, None])[0][0, 0]
+    matrices = [robot.equations.loop_terms(robot.data.tree.evaluate(x))[1][0] for x in (ahead, behind)]
+    np.testing.assert_allclose(variation, (matrices[0] - matrices[1]) / (2 * eps), rtol=0, atol=1e-7)
+
+
+def test_rotation_rows_newton_finds_the_same_roots_and_failures(spatial_loop: redres.RobotModel,
+                                                                 monkeypatch) -> None:
+    """The compiled Newton on loop rotation rows against the numpy Newton on Pinocchio's kinematics."""
+    robot = spatial_loop
+    rng = np.random.default_rng(15)
+    poses = robot.pose(robot.q_home) + rng.uniform(-0.01, 0.01, (12, 2))
+    poses[::5] += 5.0  # out of reach: Newton fails there
+    guess = robot.q_home + 0.02 * rng.standard_normal((12, robot.model.nq))
+    solve = lambda: newton.solve(robot.data, guess, robot.layout.unknown_v, poses)  # noqa: E731
+    (q, converged, matrices, norms), (q_ref, converged_ref, matrices_ref, norms_ref) = \
+        _both_paths(robot, monkeypatch, solve)
+    np.testing.assert_array_equal(converged, converged_ref)
+    assert converged.sum() >= 8 and not converged[::5].any()
+    np.testing.assert_allclose(norms[converged], norms_ref[converged], atol=1e-10)
+    np.testing.assert_allclose(q[converged], q_ref[converged], atol=1e-10)
+    np.testing.assert_allclose(matrices[converged], matrices_ref[converged], atol=1e-9)
+    assert np.abs(robot.loop_residual(q[converged])).max() < 1e-11
+    np.testing.assert_allclose(robot.pose(q[converged]), poses[converged], atol=1e-11)
+
+
+def test_rotation_rows_close_the_loop_alone(spatial_loop: redres.RobotModel, monkeypatch) -> None:
+    """Forward kinematics through the rotation rows: the same closed configurations on both paths."""
+    robot = spatial_loop
+    actuated = robot.actuated(robot.q_home) + np.linspace(-0.02, 0.02, 5)[:, None] * np.array([1.0, -0.5])
+    solve = lambda: np.array([robot.forward_kinematics(a, q_guess=robot.q_home) for a in actuated])  # noqa: E731
+    q, q_ref = _both_paths(robot, monkeypatch, solve)
+    np.testing.assert_allclose(q, q_ref, atol=1e-10)
+    np.testing.assert_array_equal(robot.actuated(q), actuated)
+    assert np.abs(robot.loop_residual(q)).max() < 1e-11
+
+
 def test_newton_turns_a_spherical_joint_onto_its_closed_form_root() -> None:
     """A prismatic joint (held) carrying a spherical one whose frame points (1, 0, 0) and (0, 1, 0)
     must meet two world points placed by a known rotation R*: the compiled Newton steps on the
@@ -115,8 +241,8 @@ def test_newton_turns_a_spherical_joint_onto_its_closed_form_root() -> None:
     free = np.array([1, 2, 3], dtype=np.intp)
     solved, converged, matrices, _ = closure_kernels.newton(
         start, np.zeros((len(start), 0)), free, *tree.configuration_layout, tree.state_arguments,
-        len(frames) * 6 * model.nv, child, parent, component, np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool),
-        1e-12, 1e-6, 10.0, 30)
+        len(frames) * 6 * model.nv, child, parent, component, np.zeros(3, dtype=np.intp), np.zeros((3, 3, 3)),
+        np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool), 1e-12, 1e-6, 10.0, 30)
     assert converged.all()
     np.testing.assert_array_equal(solved[:, 0], start[:, 0])  # the slide is not solved for
     np.testing.assert_allclose(np.linalg.norm(solved[:, 1:], axis=1), 1.0, rtol=0, atol=1e-15)
@@ -195,7 +321,8 @@ def test_newton_places_a_free_body_at_its_closed_form_root(kind: str) -> None:
     start = np.array([pin.integrate(model, q_star, 0.2 * rng.standard_normal(model.nv)) for _ in range(6)])
     solved, converged, _, _ = closure_kernels.newton(
         start, np.zeros((len(start), 0)), np.arange(model.nv, dtype=np.intp), *tree.configuration_layout,
-        tree.state_arguments, len(frames) * 6 * model.nv, child, child + 1, component, np.zeros(0, dtype=np.intp),
+        tree.state_arguments, len(frames) * 6 * model.nv, child, child + 1, component,
+        np.zeros(len(rows), dtype=np.intp), np.zeros((len(rows), 3, 3)), np.zeros(0, dtype=np.intp),
         np.zeros(0, dtype=bool), 1e-12, 1e-6, 10.0, 30)
     assert converged.all()
     for q in solved:

@@ -92,6 +92,17 @@ class LoopConstraint:
         rows = np.arange(self.size) if full else self.kept
         return rows, bool(np.any(rows >= 3))
 
+    def kept_row_kinds(self) -> tuple[np.ndarray, np.ndarray]:
+        """How the compiled kernels build each kept row: its kind (0 a translation row, 1 a revolute
+        cut's rotation row (R_p d) . ((R_p a_p) x (R_c a_c)), 2 row k - 3 of a fixed cut's
+        R_p log3(R_p^T R_c)) and the vectors (d, a_p, a_c) in their frames, shapes (rows,), (rows, 3, 3)."""
+        kinds = np.where(self.kept < 3, 0, 1 if self.type == "revolute" else 2)
+        vectors = np.zeros((len(self.kept), 3, 3))
+        for r, row in enumerate(self.kept):
+            if kinds[r] == 1:
+                vectors[r] = [self._perpendicular[:, row - 3], self.parent_axis, self.child_axis]
+        return kinds.astype(np.int64), vectors
+
     def _projection(self, rotations: np.ndarray) -> np.ndarray:
         """World directions of the rotation rows, shape (N, 3, rotation rows)."""
         parent = rotations[:, self.parent_slot]

@@ -1,9 +1,12 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False, cdivision=True
 """Compiled closure equations (kept loop rows and task rows) and the inverse kinematics' Newton on them.
 
-For loop rows that are all translation rows, each kept row is the difference of one row of two
-cut frames' positions (residual) and LWA Jacobians; the task rows are frame 0's (the angle about
-z as atan2(R[1, 0], R[0, 0]), its error wrapped to [-pi, pi)). :func:`systems` builds them from
+A kept translation row is the difference of one row of two cut frames' positions (residual) and
+LWA Jacobians; a revolute cut's rotation row is (R_p d) . ((R_p a_p) x (R_c a_c)), its Jacobian
+row (R_p d)^T (J_c - J_p) (angular rows); a fixed cut's rotation row k is row k of
+R_p log3(R_p^T R_c), its Jacobian row k of J_c - J_p (the formulas of
+:class:`~redres.model.closure.LoopConstraint`). The task rows are frame 0's (the angle about z as
+atan2(R[1, 0], R[0, 0]), its error wrapped to [-pi, pi)). :func:`systems` builds them from
 frame states at many configurations; :func:`newton` iterates the inverse kinematics of a tree of
 natively supported joints without returning to Python between iterations, by the rules of
 :func:`~redres.model.newton.solve` (whose :class:`~redres.model.newton.NewtonRules` it is passed),
@@ -12,7 +15,7 @@ which runs every other case in numpy. Built with the package (Cython).
 
 import numpy as np
 
-from libc.math cimport INFINITY, M_PI, atan2, cos, fmod, sin, sqrt
+from libc.math cimport INFINITY, M_PI, acos, atan2, cos, fmod, sin, sqrt
 
 from redres.model.map_kernels cimport solve_in_place
 from redres.model.tree_kernels cimport configuration_states, flags
@@ -26,17 +29,67 @@ cdef inline double _wrap(double angle) noexcept nogil:
     return turned - M_PI
 
 
+cdef inline void _cross(double* out, const double* a, const double* b) noexcept nogil:
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+cdef double _world_log_component(const double[:, :] parent, const double[:, :] child, Py_ssize_t k) noexcept nogil:
+    """Component k of R_p log3(R_p^T R_c) [rad], by the formula of :func:`redres.model.closure._log3`."""
+    cdef double relative[3][3]
+    cdef double vee[3]
+    cdef double cosine, angle, sine, scale, value = 0.0
+    cdef Py_ssize_t a, b, m
+    for a in range(3):
+        for b in range(3):
+            relative[a][b] = parent[0, a] * child[0, b] + parent[1, a] * child[1, b] + parent[2, a] * child[2, b]
+    vee[0] = 0.5 * (relative[2][1] - relative[1][2])
+    vee[1] = 0.5 * (relative[0][2] - relative[2][0])
+    vee[2] = 0.5 * (relative[1][0] - relative[0][1])
+    cosine = min(1.0, max(-1.0, 0.5 * (relative[0][0] + relative[1][1] + relative[2][2] - 1.0)))
+    angle = acos(cosine)
+    sine = sin(angle)
+    scale = angle / sine if sine > 1e-8 else 1.0 + angle * angle / 6.0
+    for m in range(3):
+        value += parent[k, m] * vee[m] * scale
+    return value
+
+
 cdef void _fill_system(const double[:, :] positions, const double[:, :, :] rotations, const double[:, :, :] jacobian,
                        const double[:] pose, const Py_ssize_t[:] child, const Py_ssize_t[:] parent,
-                       const Py_ssize_t[:] component, const Py_ssize_t[:] task_rows, const unsigned char[:] angular,
+                       const Py_ssize_t[:] component, const Py_ssize_t[:] row_kind, const double[:, :, :] row_vectors,
+                       const Py_ssize_t[:] task_rows, const unsigned char[:] angular,
                        const Py_ssize_t[:] columns, double[::1] residual, double[:, ::1] matrix) noexcept nogil:
     """One configuration's residual (loop rows, then task errors: ``pose.shape[0]`` of them) and
     Jacobian columns ``columns`` (loop rows, then all task rows) from its frame states (F, 3),
     (F, 3, 3) and (F, 6, nv)."""
-    cdef Py_ssize_t loops = child.shape[0], r, i, j, k, c, t
+    cdef Py_ssize_t loops = child.shape[0], r, i, j, k, c, t, m
+    cdef double direction[3]
+    cdef double first[3]
+    cdef double second[3]
+    cdef double normal[3]
     for r in range(loops):
         i, j, k = child[r], parent[r], component[r]
-        residual[r] = positions[i, k] - positions[j, k]
+        if row_kind[r] == 1:  # (R_p d) . ((R_p a_p) x (R_c a_c)), Jacobian (R_p d)^T (J_c - J_p)[3:]
+            for m in range(3):
+                direction[m] = (rotations[j, m, 0] * row_vectors[r, 0, 0] + rotations[j, m, 1] * row_vectors[r, 0, 1]
+                                + rotations[j, m, 2] * row_vectors[r, 0, 2])
+                first[m] = (rotations[j, m, 0] * row_vectors[r, 1, 0] + rotations[j, m, 1] * row_vectors[r, 1, 1]
+                            + rotations[j, m, 2] * row_vectors[r, 1, 2])
+                second[m] = (rotations[i, m, 0] * row_vectors[r, 2, 0] + rotations[i, m, 1] * row_vectors[r, 2, 1]
+                             + rotations[i, m, 2] * row_vectors[r, 2, 2])
+            _cross(normal, first, second)
+            residual[r] = direction[0] * normal[0] + direction[1] * normal[1] + direction[2] * normal[2]
+            for c in range(columns.shape[0]):
+                matrix[r, c] = 0.0
+                for m in range(3):
+                    matrix[r, c] += direction[m] * (jacobian[i, 3 + m, columns[c]] - jacobian[j, 3 + m, columns[c]])
+            continue
+        if row_kind[r] == 2:
+            residual[r] = _world_log_component(rotations[j], rotations[i], k - 3)
+        else:
+            residual[r] = positions[i, k] - positions[j, k]
         for c in range(columns.shape[0]):
             matrix[r, c] = jacobian[i, k, columns[c]] - jacobian[j, k, columns[c]]
     for t in range(task_rows.shape[0]):
@@ -52,14 +105,18 @@ cdef void _fill_system(const double[:, :] positions, const double[:, :, :] rotat
 
 def systems(const double[:, :, :] positions, const double[:, :, :, :] rotations, const double[:, :, :, :] jacobians,
             const double[:, :] poses, const Py_ssize_t[:] child, const Py_ssize_t[:] parent,
-            const Py_ssize_t[:] component, const Py_ssize_t[:] task_rows, angular):
+            const Py_ssize_t[:] component, const Py_ssize_t[:] row_kind, const double[:, :, :] row_vectors,
+            const Py_ssize_t[:] task_rows, angular):
     """Residuals and Jacobians of the closure equations at N configurations.
 
     Args:
         positions, rotations, jacobians: Frame states (N, F, 3), (N, F, 3, 3), (N, F, 6, nv).
         poses: Task poses (N, m), or (N, 0) for the loop rows' residual alone.
-        child, parent, component: The kept loop rows: row ``component`` (0-2) of frame ``child``
-            minus that of frame ``parent``.
+        child, parent, component: The kept loop rows: row ``component`` (0-5) of the cut between
+            frames ``child`` and ``parent``.
+        row_kind, row_vectors: Each one's kind (0 translation, 1 a revolute cut's rotation row, 2
+            a fixed cut's) and its vectors (d, a_p, a_c), shape (rows, 3, 3)
+            (:meth:`~redres.model.closure.LoopConstraint.kept_row_kinds`).
         task_rows, angular: The task rows of frame 0 (0-5) and which is the angle about z.
 
     Returns:
@@ -75,8 +132,8 @@ def systems(const double[:, :, :] positions, const double[:, :, :, :] rotations,
     cdef const Py_ssize_t[:] columns = np.arange(nv, dtype=np.intp)
     with nogil:
         for n in range(count):
-            _fill_system(positions[n], rotations[n], jacobians[n], poses[n], child, parent, component, task_rows,
-                         is_angular, columns, residuals[n], matrices[n])
+            _fill_system(positions[n], rotations[n], jacobians[n], poses[n], child, parent, component, row_kind,
+                         row_vectors, task_rows, is_angular, columns, residuals[n], matrices[n])
     return residuals_array, matrices_array
 
 
@@ -162,8 +219,9 @@ cdef void _integrate_planar(double[:] q, Py_ssize_t i, double vx, double vy, dou
 
 def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] free, const Py_ssize_t[:] entry,
            const Py_ssize_t[:] layout, tuple tree, Py_ssize_t jacobian_size, const Py_ssize_t[:] child,
-           const Py_ssize_t[:] parent, const Py_ssize_t[:] component, const Py_ssize_t[:] task_rows, angular,
-           double tolerance, double accept_step, double largest_step, Py_ssize_t iterations):
+           const Py_ssize_t[:] parent, const Py_ssize_t[:] component, const Py_ssize_t[:] row_kind,
+           const double[:, :, :] row_vectors, const Py_ssize_t[:] task_rows, angular, double tolerance,
+           double accept_step, double largest_step, Py_ssize_t iterations):
     """Newton on the loop rows (and the task rows, if ``poses`` has columns) for the ``free`` entries of q.
 
     Args:
@@ -177,7 +235,7 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
             other columns of these.
         tree: The arguments of :func:`~redres.model.tree_kernels.frame_states` after q, without
             ``jacobian_size``; jacobian_size: F * 6 * nv.
-        child, parent, component, task_rows, angular: As for :func:`systems`.
+        child, parent, component, row_kind, row_vectors, task_rows, angular: As for :func:`systems`.
         tolerance: Residual max-norm at which a configuration has converged [m, rad].
         accept_step: A step smaller than this (max-norm) converges without a new evaluation.
         largest_step: A step larger than this (or not finite, from a singular system) fails.
@@ -231,8 +289,8 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
                                      frame_constants, column_joint, pair_frame, pair_column, fill_component,
                                      fill_pair, fill_place, joint_rotations, joint_origins, joint_axes, positions,
                                      rotations, jacobian, axes, origins, multiple, column_axis, slide)
-                _fill_system(positions, rotations, jacobian_rows, poses[n], child, parent, component, task_rows,
-                             is_angular, free, residual, matrices[n])
+                _fill_system(positions, rotations, jacobian_rows, poses[n], child, parent, component, row_kind,
+                             row_vectors, task_rows, is_angular, free, residual, matrices[n])
                 norms[n] = _largest(residual)
                 active[n] = False
                 if norms[n] < tolerance:

@@ -3,12 +3,12 @@ r"""The closure equations of a closed chain: its kept loop rows and its task row
 Stacked as C = [K; T]: the kept rows K of the loop cuts (:mod:`~redres.model.closure`) and the
 task rows T of the task frame (its coordinates, :mod:`~redres.model.task_coordinates`). Evaluated
 on :class:`~redres.model.tree_kinematics.FrameStates` for N configurations at once, whose frame 0
-is the task frame and frames 1 + 2 i, 2 + 2 i the child and parent frames of loop i. When every
-kept row is a translation row, the rows are differences of rows of two cut frames' positions and
-Jacobians, built by the compiled :func:`~redres.model.closure_kernels.systems` (the fast path);
-the task rows too when they are rows of the task frame's world Jacobian (world positions and a
-planar angle about world z, :attr:`~redres.model.task_coordinates.TaskCoordinates.world_rows`),
-else in numpy beside them.
+is the task frame and frames 1 + 2 i, 2 + 2 i the child and parent frames of loop i. Once the
+independent rows are selected, the kept loop rows (translation rows, and the rotation rows of
+revolute and fixed cuts) are built by the compiled :func:`~redres.model.closure_kernels.systems`
+(the fast path); the task rows too when they are rows of the task frame's world Jacobian (world
+positions and a planar angle about world z,
+:attr:`~redres.model.task_coordinates.TaskCoordinates.world_rows`), else in numpy beside them.
 """
 
 from __future__ import annotations
@@ -43,9 +43,12 @@ class ClosureEquations:
     task: TaskCoordinates
     selected: bool = False
     gather: tuple[np.ndarray, np.ndarray, np.ndarray] = field(init=False, repr=False)
-    """Kept loop rows as (child frame slot, parent frame slot, component) triples."""
+    """Kept loop rows as (child frame slot, parent frame slot, component 0-5) triples."""
+    row_kinds: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
+    """How the kernels build each kept loop row: its kind and vectors
+    (:meth:`~redres.model.closure.LoopConstraint.kept_row_kinds`)."""
     fast: bool = field(init=False)
-    """Every kept loop row is a translation row (the compiled path)."""
+    """The kept loop rows are selected: the compiled path builds them."""
     task_rows: np.ndarray = field(init=False, repr=False)
     """The task frame's LWA Jacobian rows (0-5) that the task rows read: the coordinates' own rows
     (:attr:`compiled_task`), else all six."""
@@ -65,13 +68,21 @@ class ClosureEquations:
             component += [int(k) for k in loop.kept]
         components = np.array(component, dtype=int)
         object.__setattr__(self, "gather", (np.array(child, dtype=int), np.array(parent, dtype=int), components))
-        object.__setattr__(self, "fast", self.selected and bool(np.all(components < 3)))
+        kinds = [loop.kept_row_kinds() for loop in self.loops]
+        object.__setattr__(self, "row_kinds", (np.concatenate([k for k, _ in kinds] + [_NO_ROWS]),
+                                               np.concatenate([v for _, v in kinds] + [np.zeros((0, 3, 3))])))
+        object.__setattr__(self, "fast", self.selected)
         rows = self.task.world_rows
         object.__setattr__(self, "compiled_task", rows is not None)
         object.__setattr__(self, "task_rows", np.arange(6) if rows is None else rows)
+        # the kept rows at the child, then at the parent frames, the task rows, then the three angular
+        # rows of the child and of the parent frame of each revolute cut's rotation row
+        projected = np.flatnonzero(self.row_kinds[0] == 1)
+        angular = np.tile(np.arange(3, 6), 2 * len(projected))
+        frames = np.concatenate([[child[r]] * 3 + [parent[r]] * 3 for r in projected] + [_NO_ROWS])
         object.__setattr__(self, "variation_rows", (
-            np.array(child + parent + [0] * len(self.task_rows), dtype=int),
-            np.concatenate([components, components, self.task_rows]).astype(int)))
+            np.concatenate([child, parent, [0] * len(self.task_rows), frames]).astype(int),
+            np.concatenate([components, components, self.task_rows, angular]).astype(int)))
 
     def keeping(self, rows: np.ndarray, task: TaskCoordinates | None = None) -> ClosureEquations:
         """The equations with only the loop rows ``rows`` (indices into all rows of all cuts, in order),
@@ -107,6 +118,8 @@ class ClosureEquations:
         if self.fast:
             child, parent, component = self.gather
             wanted[child, component] = wanted[parent, component] = True
+            projected = self.row_kinds[0] == 1  # a revolute cut's rotation row reads all angular rows
+            wanted[child[projected], 3:] = wanted[parent[projected], 3:] = True
         else:
             wanted[1:1 + 2 * len(self.loops)] = True
         wanted[sorted(tracked), :3] = True
@@ -143,11 +156,11 @@ class ClosureEquations:
             return closure_kernels.systems(states.positions, states.rotations, states.jacobians,
                                            np.zeros((len(states.positions), 0)) if poses is None
                                            else self.kernel_targets(poses),
-                                           *self.gather, self.task_rows, self.angular)
+                                           *self.gather, *self.row_kinds, self.task_rows, self.angular)
         if self.fast:  # the loop rows compiled, the task rows beside them
             residual, loops = closure_kernels.systems(states.positions, states.rotations, states.jacobians,
                                                       np.zeros((len(states.positions), 0)), *self.gather,
-                                                      _NO_ROWS, _NO_ANGLES)
+                                                      *self.row_kinds, _NO_ROWS, _NO_ANGLES)
         else:
             residual, loops = self.loop_terms(states)
         values, task = self.task_terms(states)
@@ -155,6 +168,20 @@ class ClosureEquations:
         if poses is None:
             return residual, matrix
         return np.concatenate([residual, self.task.error(values, poses)], axis=1), matrix
+
+    def _projected_variation(self, states: FrameStates, velocity: np.ndarray, rows: np.ndarray,
+                             angular: np.ndarray) -> np.ndarray:
+        """Derivatives of revolute cuts' rotation rows (R_p d)^T (J_c - J_p)[3:] along velocities (N, D, nv),
+        given the angular rows' variations at their child and parent frames (N, D, rows * 6, nv);
+        shape (N, D, rows, nv)."""
+        child, parent = self.gather[0][rows], self.gather[1][rows]
+        angular = angular.reshape(angular.shape[:2] + (len(rows), 2, 3, self.nv))
+        direction = np.einsum("nrij,rj->nri", states.rotations[:, parent], self.row_kinds[1][rows, 0])
+        difference = states.jacobians[:, child, 3:] - states.jacobians[:, parent, 3:]
+        omega = np.einsum("nrij,ndj->ndri", states.jacobians[:, parent, 3:], velocity)  # the parent frame turns
+        turned = np.cross(omega, direction[:, None])
+        return (np.einsum("nri,ndrij->ndrj", direction, angular[:, :, :, 0] - angular[:, :, :, 1])
+                + np.einsum("ndri,nrij->ndrj", turned, difference))
 
     def jacobian_variation(self, tree: TreeKinematics, states: FrameStates,
                            velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -165,11 +192,16 @@ class ClosureEquations:
         """
         if self.fast:  # only the kept loop rows and the task rows
             variations = tree.jacobian_variation(states, velocity, self.variation_rows)
-            count = self.loop_count
-            task = variations[:, :, 2 * count:]
+            count, tasks = self.loop_count, len(self.task_rows)
+            task = variations[:, :, 2 * count:2 * count + tasks]
             if not self.compiled_task:
                 task = self.task.jacobian_variation(states.rotations[:, 0], states.jacobians[:, 0], task, velocity)
-            return variations[:, :, :count] - variations[:, :, count:2 * count], task
+            loops = variations[:, :, :count] - variations[:, :, count:2 * count]
+            projected = np.flatnonzero(self.row_kinds[0] == 1)
+            if len(projected):
+                loops[:, :, projected] = self._projected_variation(
+                    states, velocity, projected, variations[:, :, 2 * count + tasks:])
+            return loops, task
         frames = 1 + 2 * len(self.loops)
         variations = tree.jacobian_variation(states, velocity, (np.repeat(np.arange(frames), 6),
                                                                 np.tile(np.arange(6), frames)))

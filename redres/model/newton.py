@@ -2,10 +2,10 @@
 kinematics (loop rows alone), for N configurations at once.
 
 One set of rules (:data:`RULES`) for both code paths: the common case (natively supported joints,
-translation loop rows, a square system) runs in one compiled pass,
-:func:`~redres.model.closure_kernels.newton`, without returning to Python between iterations;
-every other case (rotation loop rows, joints that Pinocchio evaluates, least-squares systems)
-runs the same iteration in numpy here.
+selected loop rows of any cut type, task rows of the task frame's world Jacobian, a square
+system) runs in one compiled pass, :func:`~redres.model.closure_kernels.newton`, without
+returning to Python between iterations; every other case (joints that Pinocchio evaluates,
+other task coordinates, least-squares systems) runs the same iteration in numpy here.
 """
 
 from __future__ import annotations
@@ -68,7 +68,8 @@ def solve(data: KinematicsData, q: np.ndarray, free: np.ndarray, poses: np.ndarr
         targets = np.zeros((len(q), 0)) if poses is None else equations.kernel_targets(poses)
         return closure_kernels.newton(
             np.ascontiguousarray(q), targets, free, *tree.configuration_layout, tree.state_arguments,
-            len(tree.frames) * 6 * equations.nv, *equations.gather, equations.task_rows, equations.angular,
+            len(tree.frames) * 6 * equations.nv, *equations.gather, *equations.row_kinds, equations.task_rows,
+            equations.angular,
             rules.tolerance, rules.accept_step, rules.largest_step, rules.iterations)
     count = len(q)
     active = np.ones(count, dtype=bool)
