@@ -1,7 +1,10 @@
 """Time of the whole planning pipeline and of each stage, on the bundled robots' default tasks.
 
 The 3PRRR's variants on the pick-and-place, and the spatial hexapod's (6-UPS, 6-PUPS) on its
-turn task (6 task coordinates with a rotation vector; the 6-PUPS has 6 redundant carriages).
+turn task (6 task coordinates with a rotation vector; the 6-PUPS has 6 redundant carriages), and
+the test Delta's PRUU+2RUU (tests/data/delta/) on its pick-and-place, written with revolute
+joints only ("Delta") and with its platform on a floating joint ("Delta-float"), with the ratio
+of their median totals (issue 14's target: within 2x).
 
 Run: python benchmarks/bench_pipeline.py [--repeats N] [--glibc-defaults]. Prints a table
 per variant (median over the repeats, and the best total); asserts nothing about time. The
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -25,12 +29,22 @@ from redres.planning import plan
 ROBOTS = {"3RRR": "3prrr", "PRRR+2RRR": "3prrr", "2PRRR+RRR": "3prrr", "3PRRR": "3prrr",
           "6-UPS": "hexapod", "6-PUPS": "hexapod"}
 """Variant -> bundled robot."""
+DELTAS = {"Delta": "leg", "Delta-float": "floating"}
+"""The test Delta's PRUU+2RUU -> its xacro's platform argument."""
+DELTA = Path(__file__).resolve().parent.parent / "tests" / "data" / "delta" / "delta.urdf.xacro"
+
+
+def _load(variant: str):
+    if variant in DELTAS:
+        return redres.load(DELTA, trust_xacro=True, variant="PRUU+2RUU", platform=DELTAS[variant])
+    return redres.load(ROBOTS[variant], variant=variant)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--variants", nargs="*", default=list(ROBOTS), choices=list(ROBOTS))
+    parser.add_argument("--variants", nargs="*", default=list(ROBOTS) + list(DELTAS),
+                        choices=list(ROBOTS) + list(DELTAS))
     parser.add_argument("--glibc-defaults", action="store_true", help="leave the allocator as it is")
     args = parser.parse_args()
     kept = False if args.glibc_defaults else keep_freed_memory()
@@ -38,9 +52,10 @@ def main() -> None:
           f"medians of {args.repeats} runs [ms]")
     print(f"{'variant':<11} {'load [ms]':>9} {'gradient proj.':>15} {'smoothing':>10} {'inverse kin.':>13} "
           f"{'indicators+rest':>16} {'total [ms]':>11} {'best total':>11}  smoothing method / iterations")
+    totals: dict[str, float] = {}
     for variant in args.variants:
         start = time.perf_counter()
-        robot = redres.load(ROBOTS[variant], variant=variant)
+        robot = _load(variant)
         load_ms = (time.perf_counter() - start) * 1e3
         rows = []
         for _ in range(args.repeats):
@@ -58,11 +73,15 @@ def main() -> None:
         if not rows:
             continue
         median = np.median(np.array(rows), axis=0) * 1e3
+        totals[variant] = median[4]
         best = min(row[4] for row in rows) * 1e3
         smoothing = result.meta["smoothing"]
         print(f"{variant:<11} {load_ms:>9.0f} {median[0]:>15.1f} {median[1]:>10.1f} {median[2]:>13.1f} "
               f"{median[3]:>16.1f} {median[4]:>11.1f} {best:>11.1f}  "
               f"{smoothing.get('method')} / {smoothing.get('iterations')}")
+
+    if set(DELTAS) <= set(totals):
+        print(f"Delta-float / Delta (median totals): {totals['Delta-float'] / totals['Delta']:.2f}")
 
 
 if __name__ == "__main__":

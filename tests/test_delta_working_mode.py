@@ -3,10 +3,16 @@ signs of a block that holds several legs coupled through a platform."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pinocchio as pin
+import pytest
 
 import redres
+from redres.exceptions import WorkingModeChanged
 from redres.model.loading import bundled_robots
+from tests.reference import delta_closed_form as closed_form
 
 FIVE_BAR_POSE = np.array([0.01, 0.24])
 """A pose of the five-bar's effector [m], near its home (0, 0.25)."""
@@ -38,3 +44,97 @@ def test_mode_blocks_with_a_spherical_elbow(tmp_path):
     assert robot.working_mode(q) == robot.home_mode
 
 
+
+
+DELTA = Path(__file__).parent / "data" / "delta" / "delta.urdf.xacro"
+SPHERICAL = DELTA.parent / "spherical"
+POSE = np.array([0.03, -0.02, -0.43])
+"""A platform centre of the Delta [m], near its home (0, 0, -0.40)."""
+
+
+@pytest.fixture(scope="module", params=["floating", "leg"])
+def delta(request):
+    return redres.load(DELTA, trust_xacro=True, variant="3RUU", platform=request.param)
+
+
+def _delta_configuration(robot, pose: np.ndarray, elbows: tuple[int, int, int]) -> np.ndarray:
+    """The closed-form configuration with each leg's elbow outside (-1, home) or inside (+1)."""
+    joints = closed_form.inverse_kinematics(pose, 0.0, elbow=np.array(elbows))
+    q = robot.q_home.copy()
+    values = {f"theta_{i + 1}": joints["theta"][i] for i in range(3)}
+    for i in range(3):
+        values.update({f"e{i + 1}_u": joints["e_u"][i], f"e{i + 1}_w": joints["e_w"][i],
+                       f"p{i + 1}_w": joints["p_w"][i]})
+    if robot.model.existJointName("platform_free"):  # translation from its origin at home, no turn
+        start = robot.model.joints[robot.model.getJointId("platform_free")].idx_q
+        q[start:start + 7] = np.concatenate([pose - [0.0, 0.0, -closed_form.Z0], [0.0, 0.0, 0.0, 1.0]])
+    else:
+        values["p1_u"] = joints["p_u"][0]
+    for name, value in values.items():
+        q[robot.model.joints[robot.model.getJointId(name)].idx_q] = value
+    assert np.abs(robot.loop_residual(q)).max() < 1e-12 and np.allclose(robot.pose(q), pose, atol=1e-12)
+    return q
+
+
+def _changed(robot, q: np.ndarray) -> list[str | None]:
+    """The cuts of the leg blocks (None for a diagonal block) whose sign at ``q`` is not the home's."""
+    return [b.cut for b, s, h in zip(robot.mode_blocks, robot.working_mode(q), robot.home_mode) if s != h]
+
+
+def test_a_leg_in_the_other_branch_is_refused_naming_it(delta):
+    flipped = _delta_configuration(delta, POSE, (-1, +1, -1))
+    assert "cut_2" in _changed(delta, flipped) and "cut_3" not in _changed(delta, flipped)
+    with pytest.raises(WorkingModeChanged, match=r"the leg at cut 'cut_2' \(joints theta_2, e2_u, e2_w\)"):
+        delta.inverse_kinematics(POSE, q_guess=flipped, mode=delta.home_mode)
+    # from home the inverse kinematics gives the elbow-outside branch of every leg
+    np.testing.assert_allclose(delta.inverse_kinematics(POSE), _delta_configuration(delta, POSE, (-1, -1, -1)),
+                               rtol=0, atol=1e-9)
+
+
+def _spherical_configuration(robot, pose: np.ndarray, elbows: tuple[int, int, int]) -> np.ndarray:
+    """The spherical Delta's closed-form configuration, each leg's elbow outside (-1) or inside (+1):
+    both rods of leg i turned by R_y(e_u - e_u(home)) R_z(e_w) from their home direction."""
+    joints = closed_form.inverse_kinematics(pose, 0.0, elbow=np.array(elbows))
+    home_e_u = closed_form.inverse_kinematics(np.array([0.0, 0.0, -closed_form.Z0]))["e_u"][0]
+    model, q = robot.model, robot.q_home.copy()
+    start = model.joints[model.getJointId("platform_free")].idx_q
+    q[start:start + 7] = np.concatenate([pose - [0.0, 0.0, -closed_form.Z0], [0.0, 0.0, 0.0, 1.0]])
+    for i in range(3):
+        q[model.joints[model.getJointId(f"theta_{i + 1}")].idx_q] = joints["theta"][i]
+        turn = pin.rpy.rpyToMatrix(0.0, joints["e_u"][i] - home_e_u, 0.0) @ pin.rpy.rpyToMatrix(0.0, 0.0,
+                                                                                              joints["e_w"][i])
+        for side in "ab":
+            start = model.joints[model.getJointId(f"s{i + 1}{side}")].idx_q
+            q[start:start + 4] = pin.Quaternion(turn).coeffs()
+    assert np.abs(robot.loop_residual(q)).max() < 1e-11 and np.allclose(robot.pose(q), pose, atol=1e-11)
+    return q
+
+
+def test_two_legs_flipped_keep_the_block_sign_and_are_refused():
+    """The issue's case, on the Delta with S-S rods (one block couples the three legs and the
+    platform): with two legs in the other branch that block's determinant keeps its sign, which
+    one sign per block accepted; the rods' point blocks refuse it, naming the legs."""
+    robot = redres.load(SPHERICAL)
+    flipped = _spherical_configuration(robot, POSE, (-1, +1, +1))
+    rods = [f"rod_{i}{side}_tip-platform_{i}{side}" for i in (2, 3) for side in "ab"]
+    assert _changed(robot, flipped) == rods  # and no diagonal block (None)
+    with pytest.raises(WorkingModeChanged, match="the leg at cut 'rod_2a_tip-platform_2a' \\(joints theta_2, s2a\\)"
+                       ".*cut 'rod_3b_tip-platform_3b'"):
+        robot.inverse_kinematics(POSE, q_guess=flipped, mode=robot.home_mode)
+    np.testing.assert_allclose(robot.actuated(robot.inverse_kinematics(POSE)),
+                               closed_form.inverse_kinematics(POSE)["theta"], rtol=0, atol=1e-9)
+
+
+def test_a_path_keeps_every_leg_in_its_branch(delta):
+    """Steps warm-started in another branch are solved again from the step before (the right branch);
+    a path that starts in another branch is refused, naming the leg and the time."""
+    times = np.linspace(0.0, 1.2, 61)
+    poses = POSE + np.column_stack([0.04 * np.sin(times), 0.03 * (1 - np.cos(times)), 0.02 * times])
+    none = np.zeros((len(poses), 0))
+    right = np.array([_delta_configuration(delta, pose, (-1, -1, -1)) for pose in poses])
+    guesses = right.copy()
+    guesses[20:40] = [_delta_configuration(delta, pose, (-1, -1, +1)) for pose in poses[20:40]]
+    np.testing.assert_allclose(delta.inverse_kinematics_path(poses, none, q_guess=guesses, times=times), right,
+                               rtol=0, atol=1e-9)
+    with pytest.raises(WorkingModeChanged, match=r"t = 0\.0000 s: .*the leg at cut 'cut_3'"):
+        delta.inverse_kinematics_path(poses, none, q_start=guesses[20], times=times)

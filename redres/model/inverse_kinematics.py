@@ -7,6 +7,8 @@ r"""Inverse and forward kinematics of a closed chain, and its working mode.
 The working mode is read off the block-triangular form of the inverse-kinematics Jacobian (one
 diagonal block per leg for a parallel robot, :class:`~redres.model.analysis.ModeBlock`): the
 sign of each block's determinant can only change through a type-I singularity of that block.
+Where one block holds several legs coupled through a platform, each leg's point block adds its
+own sign (:func:`~redres.model.analysis.leg_point_blocks`), so the mode is checked per leg.
 """
 
 from __future__ import annotations
@@ -112,10 +114,12 @@ def solve_one(robot: RobotModel, pose: np.ndarray, redundant: np.ndarray, q_gues
                               f"{open_loop(robot, solved[0], pose)}", pose=pose)
     reached = tuple(int(s) for s in robot.mode_signs(matrices)[0])
     if reached != tuple(mode):
-        changed = [", ".join(b.joints) for b, s, t in zip(robot.mode_blocks, reached, mode) if s != t]
+        changed = [f"the leg at cut {b.cut!r} (joints {', '.join(b.joints)})" if b.cut else
+                   f"the chain of joints ({', '.join(b.joints)})"
+                   for b, s, t in zip(robot.mode_blocks, reached, mode) if s != t]
         raise WorkingModeChanged(
             f"pose {np.array2string(pose, precision=5)}: the inverse kinematics left the working mode "
-            f"in the chain of joints ({'; '.join(changed)}); start nearer (q_guess) or pass mode=")
+            f"in {'; '.join(changed)}; start nearer (q_guess) or pass mode=")
     check_limits(robot, solved[0], pose)
     return solved[0]
 
