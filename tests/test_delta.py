@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 import redres
-from redres.model import tree_kinematics
 from redres.planning import plan
 from tests.reference import delta_closed_form as closed_form
 
@@ -126,9 +125,8 @@ def test_the_same_delta_along_a_trajectory(robots) -> None:
 def test_compiled_kinematics_against_pinocchio_on_the_spherical_delta(monkeypatch) -> None:
     """The spherical Delta (a free-flyer, six ball joints, point cuts) runs the compiled kinematics and
     Newton; forced onto Pinocchio's per-configuration path and the numpy Newton, it gives the same."""
-    fast = redres.load(DATA / "spherical")
-    monkeypatch.setattr(tree_kinematics, "_native_joint", lambda joint: None)
-    slow = redres.load(DATA / "spherical")
+    fast, slow = redres.load(DATA / "spherical"), redres.load(DATA / "spherical")
+    monkeypatch.setattr(slow.data.tree, "_vectorized", False)  # frames from Pinocchio, Newton in numpy
     assert fast.data.tree.vectorized and fast.equations.fast and not slow.data.tree.vectorized
     poses = _path(61)
     none = np.zeros((len(poses), 0))
