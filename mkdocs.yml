@@ -12,6 +12,7 @@ nav:
   - User guide:
       - Describing a robot: guide/robots.md
       - Idle freedoms: idle-freedoms.md
+      - Gepetto's robots: gepetto.md
       - Tasks and configs: guide/tasks-and-configs.md
       - Plans: guide/plans.md
       - Command line: guide/cli.md

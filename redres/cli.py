@@ -133,6 +133,7 @@ def _inspect_data(robot) -> dict:
                  "joints": robot.task_joint_names},
         "working_mode": {"blocks": [list(b.joints) for b in robot.mode_blocks], "home": list(robot.home_mode)},
         "idle_freedoms": [{"held": f.held, "joints": list(f.joints)} for f in robot.idle_freedoms],
+        "home": {"pose": robot.pose(robot.q_home).tolist(), "actuated": robot.actuated(robot.q_home).tolist()},
     }
 
 
@@ -149,6 +150,9 @@ def _print_inspect(data: dict) -> None:
     print(f"  task: frame {task['frame']!r}, coordinates {' '.join(task['coordinates'])} in frame "
           f"{task['reference'] or 'world'}, characteristic length {task['characteristic_length']:g} m"
           + (f" (tree joints {' '.join(task['joints'])})" if task["joints"] else ""))
+    home = data["home"]
+    print("  home: task " + " ".join(f"{c}={v:.6g}" for c, v in zip(task["coordinates"], home["pose"]))
+          + "; actuators " + " ".join(f"{n}={v:.6g}" for n, v in zip(data["actuated"], home["actuated"])))
     print(f"  loops: {len(data['loops'])}, structural rank {data['structural_rank']} (nv = {data['nv']})")
     for loop in data["loops"]:
         print(f"    {loop['name']:<16} {loop['type']:<10} {loop['rows']} rows, independent: {loop['kept']}")

@@ -5,6 +5,7 @@ kinematics along the task). The description is our own: tests/data/gepetto_five_
 
 from __future__ import annotations
 
+import json
 import warnings
 from pathlib import Path
 
@@ -152,3 +153,25 @@ def test_command_line_plans_a_gepetto_folder(tmp_path, capsys):
     assert cli.main(["inspect", str(FOLDER), "--task-frame", "effector", "--task-coordinates", "x y"]) == 0
     text = capsys.readouterr().out
     assert "redundancy 0, 1 idle freedoms" in text and "resolved by holding closing1" in text
+    assert cli.main(["inspect", str(FOLDER), "--task-frame", "effector", "--task-coordinates", "x y", "--json"]) == 0
+    home = json.loads(capsys.readouterr().out)["home"]
+    robot = load()
+    model = pin.buildModelFromUrdf(str(FOLDER / "robot.urdf"))
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, to_urdf_order(robot, robot.q_home))
+    np.testing.assert_allclose(home["pose"], data.oMf[model.getFrameId("effector")].translation[:2], atol=1e-12)
+    np.testing.assert_allclose(home["actuated"], robot.actuated(robot.q_home), atol=0)
+
+
+def test_name_mot_names_the_actuators_in_place_of_the_urdf_transmissions(tmp_path):
+    """As Gepetto's loader reads them (their Talos URDF carries ROS transmissions for joints the
+    yaml does not actuate): a transmission on elbow1 does not make it an actuator."""
+    folder = tmp_path / "transmissions"
+    folder.mkdir()
+    transmission = ('<transmission name="elbow1_transmission"><type>transmission_interface/SimpleTransmission</type>'
+                    '<joint name="elbow1"/><actuator name="elbow1_motor"/></transmission>')
+    urdf = (FOLDER / "robot.urdf").read_text()
+    (folder / "robot.urdf").write_text(urdf.replace("</robot>", transmission + "</robot>"))
+    (folder / "robot.yaml").write_text((FOLDER / "robot.yaml").read_text())
+    robot = load(folder)
+    assert robot.actuated_names == ["mot1", "mot2"] and robot.mobility.actuators == 2

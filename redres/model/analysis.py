@@ -446,7 +446,8 @@ def check_mobility(data: KinematicsData, joints: JointSets, task: TaskSpec, samp
     redundancy = na - m
     if len(joints.redundant_names) != redundancy:
         raise MobilityMismatch(
-            f"the degree of redundancy is {redundancy} ({na} actuators, {m} task coordinates) but "
+            f"the degree of redundancy is {redundancy} ({na} actuators, {m} task coordinates; the closed chain "
+            f"has {dof} DOF with {len(idle)} idle freedoms) but "
             f"{len(joints.redundant_names)} redundant joints are declared: list {redundancy} actuated "
             "joints in <redres><redundant joints=...>", file=source)
     unknown_v = np.setdiff1d(np.arange(nv), np.concatenate([joints.redundant_v, [f.held_v for f in idle]]))

@@ -40,7 +40,8 @@ def read_gepetto_sidecar(path: Path, description: RobotDescription) -> None:
     """Add the loops, actuators and joint substitutions of a Gepetto example-parallel-robots ``robot.yaml``.
 
     Reads ``closed_loop`` (frame-name pairs), ``type`` ('3d' or '6d', any case; default '6d'),
-    ``name_mot``, and ``joint_name`` / ``joint_type`` (SPHERICAL, FIXED, UJOINT_AB); also
+    ``name_mot`` (the actuators, in place of any URDF ``<transmission>``), and ``joint_name`` /
+    ``joint_type`` (SPHERICAL, FIXED, UJOINT_AB); also
     redres's optional keys ``task_frame``, ``task_coordinates``, ``redundant`` and ``home``
     (joint name -> value). Keys are those of :data:`redres.formats.ROBOT_YAML_KEYS`.
 
@@ -94,8 +95,9 @@ def read_gepetto_sidecar(path: Path, description: RobotDescription) -> None:
         warnings.warn(f"{source}: joint_name {missing} name no joint of the URDF: not substituted", stacklevel=2)
     _make_fixed(description, [j for j, k in present if k == "FIXED"], source)
     description.substitutions.update({j: k for j, k in present if k != "FIXED"})
-    for joint in _names_list(data, "name_mot", source):
-        description.actuators.append(ActuatorSpec(joint=joint, name=f"{joint}_actuator"))
+    if "name_mot" in data:  # the actuators, as Gepetto's loader reads them: the URDF's <transmission>s are not
+        description.actuators = [ActuatorSpec(joint=joint, name=f"{joint}_actuator")
+                                 for joint in _names_list(data, "name_mot", source)]
     if "task_frame" in data:
         if not isinstance(data["task_frame"], str):
             raise DescriptionError(f"expected a frame name, found {data['task_frame']!r:.60}", file=source,
