@@ -128,6 +128,63 @@ def test_inverse_kinematics_refuses_a_leg_past_its_limit(robots):
     np.testing.assert_array_equal(reached, hexapod.leg_lengths(poses).max(axis=1) <= hexapod.L_LIMITS[1])
 
 
+_TILTED = np.array([-0.17, 0.26, -0.07, 0.63, 0.71, -0.24])
+"""A pose at which the 6-UPS's legs are within their stroke but U joint u2_6 is at 54.7 deg (limit 50)."""
+
+
+def _tilt_path():
+    poses = np.linspace(0.5 * _TILTED, _TILTED, 51)
+    return poses, np.linspace(0.0, 1.0, 51)
+
+
+def test_passive_joints_with_limits_are_held(robots):
+    """Every U joint and platform joint of the hexapod has limits in its description: the inverse
+    kinematics holds them beside the actuators'; the U joints' are the closed form's +-50 deg."""
+    robot = robots["6-PUPS"]
+    limited = robot.limited_joints
+    assert limited.names[:12] == tuple(robot.actuated_names)
+    assert set(limited.names[12:]) == set(robot.passive_names) and set(limited.kinds[12:]) == {"passive"}
+    for name, lower, upper in zip(limited.names, limited.lower, limited.upper):
+        if name.startswith("u"):
+            assert (lower, upper) == pytest.approx((-hexapod.U_MAX, hexapod.U_MAX))
+
+
+def test_inverse_kinematics_refuses_a_u_joint_past_its_limit(robots):
+    """A path along which the closed form drives u2_6 past 50 deg, the legs staying within their stroke:
+    refused naming the U joint and the first time past the limit, never a configuration outside it."""
+    robot = robots["6-UPS"]
+    poses, times = _tilt_path()
+    u1, u2 = hexapod.u_angles(poses)
+    legs = hexapod.leg_lengths(poses)
+    assert legs.min() > hexapod.L_LIMITS[0] and legs.max() < hexapod.L_LIMITS[1]
+    past = (np.abs(u1) > hexapod.U_MAX) | (np.abs(u2) > hexapod.U_MAX)
+    first = int(np.argmax(past.any(axis=1)))
+    assert 0 < first and np.flatnonzero(past[first]).tolist() == [5] and np.abs(u1[first]).max() < hexapod.U_MAX
+    with pytest.raises(NotWithinLimits, match=f"t = {times[first]:.4f} s: .*passive joint 'u2_6'") as caught:
+        robot.inverse_kinematics_path(poses, np.zeros((len(poses), 0)), times=times)
+    assert caught.value.joint == "u2_6" and caught.value.time == pytest.approx(times[first])
+    assert caught.value.value == pytest.approx(u2[first, 5], abs=1e-9) and caught.value.upper == pytest.approx(
+        hexapod.U_MAX)
+    with pytest.raises(NotWithinLimits, match="'u2_6'"):
+        robot.inverse_kinematics(_TILTED)
+    _, reached = robot.solve_inverse_kinematics(poses, np.zeros((len(poses), 0)), np.tile(robot.q_home, (51, 1)),
+                                                robot.home_mode)
+    np.testing.assert_array_equal(reached, ~past.any(axis=1))
+
+
+def test_a_task_past_a_u_joint_limit_is_refused_by_plan(robots, tmp_path):
+    """The same path as a task file: ``plan`` refuses it naming the joint and the time."""
+    path = tmp_path / "tilt.toml"
+    start, end = 0.5 * _TILTED, _TILTED
+    path.write_text('coordinates = ["x", "y", "z", "rx", "ry", "rz"]\ndt = 0.01\n'
+                    f"poses = [{start.tolist()}, {end.tolist()}]\ndurations = [1.0]\n")
+    task = load_task(path)
+    past = np.abs(np.stack(hexapod.u_angles(task.poses))).max(axis=(0, 2)) > hexapod.U_MAX
+    first = int(np.argmax(past))
+    with pytest.raises(NotWithinLimits, match=f"t = {task.time[first]:.4f} s: .*'u2_6'"):
+        plan(robots["6-UPS"], task)
+
+
 def test_rotation_vector_of_pi_is_refused(robots):
     with pytest.raises(ValueError, match="below pi"):
         robots["6-UPS"].inverse_kinematics([0.0, 0.0, 0.0, 0.0, 0.0, 3.2])

@@ -13,6 +13,7 @@ own sign (:func:`~redres.model.analysis.leg_point_blocks`), so the mode is check
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -66,24 +67,59 @@ def check_inputs(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray) ->
 
 
 LIMIT_TOLERANCE = 1e-9
-"""[m, rad] How far past its limit an actuated joint of an inverse-kinematics solution may be (numerical
-noise of the solvers, e.g. a smoother's box constraints met to 1e-10); farther is an error."""
+"""[m, rad] How far past its limit a joint of an inverse-kinematics solution may be (numerical noise of
+the solvers, e.g. a smoother's box constraints met to 1e-10); farther is an error."""
+
+
+@dataclass(frozen=True)
+class LimitedJoints:
+    """The joints whose limits the inverse kinematics holds: every actuated joint, then the passive
+    joints that the description gives position limits (one-degree-of-freedom revolute or prismatic
+    joints; a side its ``<limit>`` leaves out is unbounded).
+
+    Attributes:
+        names: Joint names; ``kinds``: "actuated" or "passive" for each.
+        q: Their configuration indices. lower, upper: Their limits [m or rad].
+    """
+
+    names: tuple[str, ...]
+    kinds: tuple[str, ...]
+    q: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @staticmethod
+    def of(robot: RobotModel) -> LimitedJoints:
+        """The limited joints of ``robot`` (read once, at load)."""
+        passive = []
+        for name in robot.passive_names:
+            spec, joint = robot.description.joints.get(name), robot.model.joints[robot.model.getJointId(name)]
+            if (spec is not None and spec.type in ("revolute", "prismatic") and joint.nq == 1
+                    and (spec.lower is not None or spec.upper is not None)):
+                passive.append((name, joint.idx_q))
+        names = tuple(robot.actuated_names) + tuple(name for name, _ in passive)
+        q = np.concatenate([np.asarray(robot.actuated_q, dtype=int), np.array([i for _, i in passive], dtype=int)])
+        return LimitedJoints(names, ("actuated",) * len(robot.actuated_names) + ("passive",) * len(passive), q,
+                             robot.lower[q], robot.upper[q])
 
 
 def within_limits(robot: RobotModel, q: np.ndarray) -> np.ndarray:
-    """Whether the actuated joints of configurations (N, nq) are within their limits, shape (N,)."""
-    values = q[:, robot.actuated_q]
-    return np.all((values >= robot.lower[robot.actuated_q] - LIMIT_TOLERANCE)
-                  & (values <= robot.upper[robot.actuated_q] + LIMIT_TOLERANCE), axis=1)
+    """Whether the limited joints (:class:`LimitedJoints`) of configurations (N, nq) are within their limits,
+    shape (N,)."""
+    limited = robot.limited_joints
+    values = q[:, limited.q]
+    return np.all((values >= limited.lower - LIMIT_TOLERANCE) & (values <= limited.upper + LIMIT_TOLERANCE), axis=1)
 
 
 def check_limits(robot: RobotModel, q: np.ndarray, pose: np.ndarray) -> None:
-    """Raise NotWithinLimits naming the first actuated joint of configuration ``q`` (nq,) past its limits."""
-    for name, index in zip(robot.actuated_names, robot.actuated_q):
-        value, lower, upper = q[index], robot.lower[index], robot.upper[index]
+    """Raise NotWithinLimits naming the first limited joint of configuration ``q`` (nq,) past its limits
+    (the actuated joints first)."""
+    limited = robot.limited_joints
+    for name, kind, index, lower, upper in zip(limited.names, limited.kinds, limited.q, limited.lower, limited.upper):
+        value = q[index]
         if not lower - LIMIT_TOLERANCE <= value <= upper + LIMIT_TOLERANCE:
             raise NotWithinLimits(
-                f"pose {np.array2string(pose, precision=5)}: the inverse kinematics puts actuated joint {name!r} "
+                f"pose {np.array2string(pose, precision=5)}: the inverse kinematics puts {kind} joint {name!r} "
                 f"at {value:.6g}, outside its limits [{lower:.6g}, {upper:.6g}]", joint=name, value=float(value),
                 lower=float(lower), upper=float(upper))
 

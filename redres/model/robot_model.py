@@ -56,6 +56,9 @@ class RobotModel:
         idle_freedoms: The motions left free with the actuators locked and the task held, and the
             coordinate each holds (:class:`~redres.model.analysis.IdleFreedom`).
         mode_blocks: See :class:`ModeBlock`. ``home_mode``: their signs at home.
+        limited_joints: The joints whose limits the inverse kinematics holds: the actuated ones and
+            the passive ones with position limits in the description
+            (:class:`~redres.model.inverse_kinematics.LimitedJoints`).
         equations: The closure equations; ``layout``: the kinematics' velocity index sets.
         data: The per-call data (:class:`~redres.model.kinematics_data.KinematicsData`).
 
@@ -102,6 +105,7 @@ class RobotModel:
         self.mode_blocks = analysis.find_mode_blocks(self.data, self.joints, self.layout, samples)
         self.mode_signs = ModeSigns(self.mode_blocks)
         self.home_mode = self.working_mode(self.q_home)
+        self.limited_joints = inverse_kinematics.LimitedJoints.of(self)
 
     # ------------------------------------------------------------ configurations and frames
 
@@ -191,7 +195,8 @@ class RobotModel:
         """Inverse kinematics of N poses at once, without raising: (q (N, nq), reached (N,)).
 
         ``reached[k]`` is False where Newton from ``q_guess[k]`` did not close the loops,
-        ended in another working mode than ``mode``, or put an actuated joint outside its limits.
+        ended in another working mode than ``mode``, or put a limited joint outside its limits
+        (the actuated joints and the passive ones with limits, :attr:`limited_joints`).
         """
         return inverse_kinematics.solve_batch(self, poses, redundant, q_guess, mode)
 
@@ -208,14 +213,16 @@ class RobotModel:
             mode: Working mode to keep; default the mode of ``q_guess`` (home: ``home_mode``).
 
         Returns:
-            The configuration q, shape (nq,), loops closed to 1e-12, its actuated joints within
-            their limits (to :data:`~redres.model.inverse_kinematics.LIMIT_TOLERANCE`).
+            The configuration q, shape (nq,), loops closed to 1e-12, its actuated joints and the
+            passive joints with limits (:attr:`limited_joints`) within their limits (to
+            :data:`~redres.model.inverse_kinematics.LIMIT_TOLERANCE`).
 
         Raises:
             InputError: Wrong shapes, NaN or inf, or a rotation vector of pi or more.
             PoseUnreachable: No closed configuration; names the loop that stays open and by how much.
             WorkingModeChanged: Newton converged in another working mode.
-            NotWithinLimits: The solution puts an actuated joint outside its limits (names it).
+            NotWithinLimits: The solution puts an actuated or a limited passive joint outside its
+                limits (names it).
         """
         return inverse_kinematics.solve_one(self, pose, redundant, q_guess, mode)
 
