@@ -16,8 +16,8 @@ from bundled import VARIANTS, load_variant
 from reference import prrr_closed_form as cf
 
 REDUNDANT_VARIANTS = [v for v in VARIANTS if VARIANTS[v]]
-NEEDS_OPTIONS = {"clearance": "needs obstacles"}
-"""Costs that need options to apply (their gradients are checked in their own tests), and their error."""
+NEEDS_OPTIONS = {"clearance": "needs obstacles", "self_clearance": "needs <collision> elements"}
+"""Costs that need options or collision geometry to apply (gradients checked in their own tests), and their error."""
 
 
 def _at(cost, robot, q):

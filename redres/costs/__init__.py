@@ -1,6 +1,14 @@
 """Costs H(zeta) for redundancy resolution: the registry, the paper's H1-H3, weighted sums."""
 
-from . import clearance, jacobian_isotropy, joint_limit_margin, link_distance, manipulability, stroke_barrier  # noqa: F401
+from . import (  # noqa: F401
+    clearance,
+    jacobian_isotropy,
+    joint_limit_margin,
+    link_distance,
+    manipulability,
+    self_clearance,
+    stroke_barrier,
+)
 from .cost import COSTS, Cost, WeightedSum, build_cost
 from .point import KinematicPoints
 

@@ -6,10 +6,14 @@ over the pairs k (each collision geometry of the robot against each obstacle) wh
 under the activation distance d_a [m] (unitless; 0 where every pair is farther than d_a,
 continuous with its gradient there, -inf at contact). Distances come from Pinocchio's geometry
 model of the description's ``<collision>`` elements, through coal; meshes are replaced by their
-convex hulls, so that each distance is a C1 function of q. The gradient is exact: with the
-witness points p_a, p_b and u = (p_b - p_a) / d,
+convex hulls, so that each distance is a function of q, differentiable wherever the nearest
+features of a pair are unique (not at two exactly parallel faces). coal's distance is refined
+to round-off where both shapes are polytopes swept by spheres (:mod:`.convex_distance`). The
+gradient is exact: with the witness points p_a, p_b and u = (p_b - p_a) / d,
 :math:`\partial d/\partial q = u^T (J_b(p_b) - J_a(p_a))` (the point Jacobians of the two
 bodies at the witness points), then through dq/dzeta at fixed pose.
+:class:`PairClearance` is the barrier over any set of pairs; ``self_clearance``
+(:mod:`.self_clearance`) applies it to the robot's own links.
 
 Options (``[cost_options.clearance]`` of the plan's config)::
 
@@ -28,10 +32,17 @@ import pinocchio as pin
 from ..exceptions import ConfigError
 from ..model.arm_sidecar import robot_data_share
 from ..model.robot_model import RobotModel
+from .convex_distance import polytope_distance, swept_polytope
 from .cost import COSTS, Cost
 from .point import KinematicPoints
 
 _OPTIONS = {"activation", "obstacles"}
+KINK_BAND = 1e-7
+"""[m]: vertices this close to a pair's support planes are its nearest features (:meth:`PairClearance.kink`)."""
+_FEATURE_SIZE = 1e-6
+"""[m]: a support set narrower than this in some direction is flat in it (a point, an edge, a face)."""
+_REFINED_BEYOND = 1e-4
+"""[m]: pairs that coal puts this far beyond the activation distance are not refined (its error is ~1e-6 m)."""
 _SHAPE_KEYS = {"sphere": {"radius"}, "box": {"size"}}
 
 
@@ -72,16 +83,23 @@ def _obstacle(obstacle: object, index: int) -> pin.GeometryObject:
     return pin.GeometryObject(f"obstacle_{index}", 0, 0, placement, geometry)
 
 
-def _robot_geometry(robot: RobotModel) -> pin.GeometryModel:
-    """The collision geometry of ``robot``'s description, meshes as their convex hulls."""
+def robot_geometry(robot: RobotModel, cost: str) -> pin.GeometryModel:
+    """The collision geometry of ``robot``'s description, meshes as their convex hulls, no pairs.
+
+    Raises:
+        ConfigError: (naming ``cost``) An unreadable geometry, or none.
+    """
     source = robot.description.source
     directories = [str(path) for path in ([source.parent] if source else []) + [robot_data_share()] if path]
     try:
         geometry = pin.buildGeomFromUrdfString(robot.model, robot.description.urdf, pin.GeometryType.COLLISION,
                                                package_dirs=directories)
     except (RuntimeError, ValueError) as error:
-        raise ConfigError(f"cost 'clearance': the collision geometry of {robot.name!r} cannot be read: "
+        raise ConfigError(f"cost {cost!r}: the collision geometry of {robot.name!r} cannot be read: "
                           f"{error}") from None
+    if not geometry.ngeoms:
+        raise ConfigError(f"cost {cost!r} needs <collision> elements in the description of {robot.name!r}, "
+                          "which has none")
     for item in geometry.geometryObjects:
         if isinstance(item.geometry, pin.hppfcl.BVHModelBase):
             item.geometry.buildConvexRepresentation(False)
@@ -89,47 +107,111 @@ def _robot_geometry(robot: RobotModel) -> pin.GeometryModel:
     return geometry
 
 
-@COSTS.register("clearance")
-class Clearance(Cost):
-    """Minus the squared barriers (d_a/d - 1)^2 of the pairs closer than d_a [m] (unitless)."""
+def activation_distance(options: dict, cost: str, known: set[str], default: float) -> float:
+    """The option ``activation`` [m] of ``cost`` (a positive finite distance), the options checked against ``known``."""
+    if set(options) - known:
+        raise ConfigError(f"cost {cost!r} takes no options {sorted(set(options) - known)}; known: {sorted(known)}")
+    activation = options.get("activation", default)
+    if isinstance(activation, bool) or not isinstance(activation, (int, float)) or not 0 < activation < np.inf:
+        raise ConfigError(f"cost_options.{cost}.activation must be a positive distance [m], found {activation!r}")
+    return float(activation)
 
-    def __init__(self, robot: RobotModel, **options):
+
+class PairClearance(Cost):
+    """Minus the squared barriers (d_a/d - 1)^2 of the geometry pairs closer than d_a [m] (unitless).
+
+    Args:
+        robot: The robot whose model the geometry is attached to.
+        geometry: The geometry model, its collision pairs set.
+        activation: d_a [m].
+    """
+
+    def __init__(self, robot: RobotModel, geometry: pin.GeometryModel, activation: float):
         super().__init__(robot)
-        if set(options) - _OPTIONS:
-            raise ConfigError(f"cost 'clearance' takes no options {sorted(set(options) - _OPTIONS)}; "
-                              f"known: {sorted(_OPTIONS)}")
-        activation = options.get("activation", 0.1)
-        if isinstance(activation, bool) or not isinstance(activation, (int, float)) or not 0 < activation < np.inf:
-            raise ConfigError(f"cost_options.clearance.activation must be a positive distance [m], "
-                              f"found {activation!r}")
-        obstacles = options.get("obstacles", [])
-        if not isinstance(obstacles, list):
-            raise ConfigError(f"cost_options.clearance.obstacles must be a list of tables, found {obstacles!r}")
-        if not obstacles:
-            raise ConfigError("cost 'clearance' needs obstacles (cost_options.clearance.obstacles)")
-        objects = [_obstacle(obstacle, index) for index, obstacle in enumerate(obstacles)]
-        geometry = _robot_geometry(robot)
-        links = geometry.ngeoms
-        if not links:
-            raise ConfigError(f"cost 'clearance' needs <collision> elements in the description of {robot.name!r}, "
-                              "which has none")
-        for item in objects:
-            geometry.addGeometryObject(item)
-        for obstacle in range(links, geometry.ngeoms):
-            for link in range(links):
-                geometry.addCollisionPair(pin.CollisionPair(link, obstacle))
-        self.activation = float(activation)
+        self.activation = activation
         self.geometry = geometry
         self.model, self.data = robot.model, robot.model.createData()
-        self.geometry_data = pin.GeometryData(geometry)
-        for request in self.geometry_data.distanceRequests:
+        self._shapes = [swept_polytope(item.geometry) for item in geometry.geometryObjects]
+        self.remove_pairs([])
+
+    def remove_pairs(self, indices) -> None:
+        """Remove the pairs numbered ``indices`` and make the geometry data anew."""
+        pairs = [(pair.first, pair.second) for pair in self.geometry.collisionPairs]
+        for k in sorted(indices, reverse=True):
+            self.geometry.removeCollisionPair(pin.CollisionPair(*pairs[int(k)]))
+        self.geometry_data = pin.GeometryData(self.geometry)
+        for request in self.geometry_data.distanceRequests:  # for the shapes whose coal answer is kept
             request.gjk_tolerance = 1e-12
 
+    def _pairs_within(self, reach: float) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
+        """(k, distance [m], witness points [m], world) of the pairs closer than ``reach`` [m].
+
+        At the placements last updated; coal's distances, refined to round-off where both shapes
+        are swept polytopes and the pair is near the activation distance. A distance <= 0 is a
+        contact (its points are coal's).
+        """
+        pin.computeDistances(self.geometry, self.geometry_data)
+        found = []
+        for k, result in enumerate(self.geometry_data.distanceResults):
+            coarse = result.min_distance
+            if coarse >= reach + _REFINED_BEYOND:
+                continue
+            pair = self.geometry.collisionPairs[k]
+            first, second = self._shapes[pair.first], self._shapes[pair.second]
+            if first is None or second is None or coarse <= 0.0:
+                distance, a, b = coarse, result.getNearestPoint1(), result.getNearestPoint2()
+            else:
+                distance, a, b = self._refined(pair, first, second, result.normal)
+            if distance < reach:
+                found.append((k, distance, a, b))
+        return found
+
+    def _refined(self, pair: pin.CollisionPair, first: tuple[np.ndarray, float], second: tuple[np.ndarray, float],
+                 normal: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """The exact distance [m] and witness points of two swept polytopes from coal's ``normal``."""
+        radius_a, radius_b = first[1], second[1]
+        span, a, b = polytope_distance(self._world_vertices(pair.first), self._world_vertices(pair.second), normal)
+        if span <= radius_a + radius_b:
+            return 0.0, a, b
+        direction = (b - a) / span
+        return span - radius_a - radius_b, a + radius_a * direction, b - radius_b * direction
+
+    def _world_vertices(self, index: int) -> np.ndarray:
+        """The vertices [m] of geometry ``index``'s polytope (not None) in the world, at the placements last updated."""
+        shape, placement = self._shapes[index], self.geometry_data.oMg[index]
+        assert shape is not None
+        return shape[0] @ placement.rotation.T + placement.translation
+
+    def kink(self, points: KinematicPoints) -> str:
+        """Non-empty where a pair within d_a has no unique nearest points (parallel edges or faces, within
+        :data:`KINK_BAND`): there d, and so H, has a kink; names the pair."""
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data, points.q[0])
+        objects, pairs = self.geometry.geometryObjects, self.geometry.collisionPairs
+        for k, distance, first, second in self._pairs_within(self.activation):
+            pair = pairs[k]
+            if distance <= 0.0 or self._shapes[pair.first] is None or self._shapes[pair.second] is None:
+                continue
+            direction = (second - first) / np.linalg.norm(second - first)
+            features = []
+            for index, sign in ((pair.first, 1.0), (pair.second, -1.0)):
+                along = sign * self._world_vertices(index) @ direction
+                support = self._world_vertices(index)[along >= along.max() - KINK_BAND]
+                _, sizes, axes = np.linalg.svd(support - support.mean(axis=0))
+                features.append((int(np.sum(sizes > _FEATURE_SIZE)), axes[0]))
+            (dimension_a, axis_a), (dimension_b, axis_b) = features
+            parallel_edges = dimension_a == dimension_b == 1 and np.linalg.norm(np.cross(axis_a, axis_b)) < 1e-6
+            if dimension_a + dimension_b >= 3 or parallel_edges:
+                return (f"{objects[pair.first].name} and {objects[pair.second].name}, {distance:.6g} m apart, have "
+                        "parallel nearest features: their nearest points are not unique")
+        return ""
+
     def distances(self, q: np.ndarray) -> np.ndarray:
-        """The distance [m] of every pair (robot geometry, obstacle) at configuration q, obstacle by obstacle."""
+        """The distance [m] of every pair at configuration q, in the order of the geometry's pairs."""
         pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data, q)
-        return np.array([pin.computeDistance(self.geometry, self.geometry_data, k).min_distance
-                         for k in range(len(self.geometry.collisionPairs))])
+        distances = np.full(len(self.geometry.collisionPairs), np.inf)
+        for k, distance, _, _ in self._pairs_within(np.inf):
+            distances[k] = distance
+        return distances
 
     def _point_jacobian(self, joint: int, point: np.ndarray) -> np.ndarray:
         """d(point)/dq of a point [m] fixed to the body of ``joint`` (zero for the world), shape (3, nv)."""
@@ -145,15 +227,11 @@ class Clearance(Cost):
             pin.computeJointJacobians(self.model, self.data, q)
             pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data)
             slope = np.zeros(self.model.nv)
-            for k, pair in enumerate(pairs):
-                result = pin.computeDistance(self.geometry, self.geometry_data, k)
-                distance = result.min_distance
-                if distance >= self.activation:
-                    continue
+            for k, distance, first, second in self._pairs_within(self.activation):
+                pair = pairs[k]
                 if distance <= 0.0:
                     values[n] = -np.inf
                     break
-                first, second = result.getNearestPoint1(), result.getNearestPoint2()
                 direction = (second - first) / np.linalg.norm(second - first)
                 ratio = self.activation / distance
                 values[n] -= (ratio - 1.0) ** 2
@@ -162,3 +240,25 @@ class Clearance(Cost):
                                  - self._point_jacobian(objects[pair.first].parentJoint, first)))
             gradients[n] = slope @ tangent
         return values, gradients
+
+
+@COSTS.register("clearance")
+class Clearance(PairClearance):
+    """The barrier over the pairs (robot geometry, obstacle): see the module."""
+
+    def __init__(self, robot: RobotModel, **options):
+        activation = activation_distance(options, "clearance", _OPTIONS, 0.1)
+        obstacles = options.get("obstacles", [])
+        if not isinstance(obstacles, list):
+            raise ConfigError(f"cost_options.clearance.obstacles must be a list of tables, found {obstacles!r}")
+        if not obstacles:
+            raise ConfigError("cost 'clearance' needs obstacles (cost_options.clearance.obstacles)")
+        objects = [_obstacle(obstacle, index) for index, obstacle in enumerate(obstacles)]
+        geometry = robot_geometry(robot, "clearance")
+        links = geometry.ngeoms
+        for item in objects:
+            geometry.addGeometryObject(item)
+        for obstacle in range(links, geometry.ngeoms):
+            for link in range(links):
+                geometry.addCollisionPair(pin.CollisionPair(link, obstacle))
+        super().__init__(robot, geometry, activation)

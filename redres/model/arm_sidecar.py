@@ -85,21 +85,16 @@ def _home_placement(text: str, frame: str, home: dict[str, float], sidecar: Path
     return placement.translation.copy(), pin.rpy.matrixToRpy(placement.rotation)
 
 
-def read_arm_sidecar(sidecar: Path) -> RobotDescription:
-    """The description of the serial arm that ``sidecar`` (an ``arm.toml``) declares.
-
-    Raises:
-        DescriptionError: An unknown key, a missing URDF, joints or frames the URDF does not have.
-    """
-    sidecar = Path(sidecar)
+def _sidecar_table(sidecar: Path) -> dict:
+    """The sidecar's TOML table."""
     try:
-        table = read_toml(sidecar, "arm sidecar")
+        return read_toml(sidecar, "arm sidecar")
     except Exception as error:  # ConfigError: re-raised as a description error of this file
         raise DescriptionError(str(error)) from None
-    unknown = sorted(set(table) - _KEYS) + sorted(f"task.{k}" for k in set(table.get("task", {})) - _TASK_KEYS)
-    if unknown:
-        raise DescriptionError(f"unknown keys {unknown}; known: {sorted(_KEYS)}, task.{sorted(_TASK_KEYS)}",
-                               file=str(sidecar))
+
+
+def _urdf_file(table: dict, sidecar: Path) -> Path:
+    """The URDF file that the sidecar's table names."""
     source = table.get("urdf")
     if not isinstance(source, str):
         raise DescriptionError("'urdf' must name the arm's URDF file", file=str(sidecar))
@@ -107,6 +102,31 @@ def read_arm_sidecar(sidecar: Path) -> RobotDescription:
             else sidecar.parent / source)
     if not urdf.is_file():
         raise DescriptionError(f"the URDF {source!r} does not exist", file=str(sidecar))
+    return urdf
+
+
+def arm_urdf(sidecar: Path) -> Path:
+    """The URDF file of the arm that ``sidecar`` (an ``arm.toml``) declares.
+
+    Raises:
+        DescriptionError: An unreadable sidecar or a missing URDF.
+    """
+    return _urdf_file(_sidecar_table(Path(sidecar)), Path(sidecar))
+
+
+def read_arm_sidecar(sidecar: Path) -> RobotDescription:
+    """The description of the serial arm that ``sidecar`` (an ``arm.toml``) declares.
+
+    Raises:
+        DescriptionError: An unknown key, a missing URDF, joints or frames the URDF does not have.
+    """
+    sidecar = Path(sidecar)
+    table = _sidecar_table(sidecar)
+    unknown = sorted(set(table) - _KEYS) + sorted(f"task.{k}" for k in set(table.get("task", {})) - _TASK_KEYS)
+    if unknown:
+        raise DescriptionError(f"unknown keys {unknown}; known: {sorted(_KEYS)}, task.{sorted(_TASK_KEYS)}",
+                               file=str(sidecar))
+    urdf = _urdf_file(table, sidecar)
     task = table.get("task")
     if not isinstance(task, dict) or not isinstance(task.get("frame"), str):
         raise DescriptionError("[task] must give the end-effector 'frame'", file=str(sidecar))
