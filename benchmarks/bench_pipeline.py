@@ -4,7 +4,8 @@ The 3PRRR's variants on the pick-and-place, and the spatial hexapod's (6-UPS, 6-
 turn task (6 task coordinates with a rotation vector; the 6-PUPS has 6 redundant carriages), and
 the test Delta's PRUU+2RUU (tests/data/delta/) on its pick-and-place, written with revolute
 joints only ("Delta") and with its platform on a floating joint ("Delta-float"), with the ratio
-of their median totals (issue 14's target: within 2x).
+of their median totals (issue 14's target: within 2x), and its non-redundant 3RUU written the
+same two ways and with S-S rods in Gepetto's format ("3RUU-S-S").
 
 Run: python benchmarks/bench_pipeline.py [--repeats N] [--glibc-defaults]. Prints a table
 per variant (median over the repeats, and the best total); asserts nothing about time. The
@@ -29,15 +30,21 @@ from redres.planning import plan
 ROBOTS = {"3RRR": "3prrr", "PRRR+2RRR": "3prrr", "2PRRR+RRR": "3prrr", "3PRRR": "3prrr",
           "6-UPS": "hexapod", "6-PUPS": "hexapod"}
 """Variant -> bundled robot."""
-DELTAS = {"Delta": "leg", "Delta-float": "floating"}
-"""The test Delta's PRUU+2RUU -> its xacro's platform argument."""
-DELTA = Path(__file__).resolve().parent.parent / "tests" / "data" / "delta" / "delta.urdf.xacro"
+DELTA = Path(__file__).resolve().parent.parent / "tests" / "data" / "delta"
+DELTAS = {"Delta": ("PRUU+2RUU", "leg"), "Delta-float": ("PRUU+2RUU", "floating"), "3RUU": ("3RUU", "leg"),
+          "3RUU-float": ("3RUU", "floating"), "3RUU-S-S": ("3RUU", "spherical")}
+"""The test Delta -> its xacro's variant and platform arguments ("spherical": the Gepetto-format
+folder, two S-S rods per leg); the 3RUU ones have no redundancy (their plans are the inverse
+kinematics alone), all on the Delta's pick-and-place."""
 
 
 def _load(variant: str):
-    if variant in DELTAS:
-        return redres.load(DELTA, trust_xacro=True, variant="PRUU+2RUU", platform=DELTAS[variant])
-    return redres.load(ROBOTS[variant], variant=variant)
+    if variant not in DELTAS:
+        return redres.load(ROBOTS[variant], variant=variant)
+    delta_variant, platform = DELTAS[variant]
+    if platform == "spherical":
+        return redres.load(DELTA / "spherical")
+    return redres.load(DELTA / "delta.urdf.xacro", trust_xacro=True, variant=delta_variant, platform=platform)
 
 
 def main() -> None:
@@ -61,7 +68,7 @@ def main() -> None:
         for _ in range(args.repeats):
             start = time.perf_counter()
             try:
-                result = plan(robot)
+                result = plan(robot, DELTA / "tasks" / "pick_and_place.toml" if variant in DELTAS else None)
             except RedresError as error:
                 print(f"{variant:<11} cannot be planned with the default weights: {error}")
                 break
@@ -80,7 +87,7 @@ def main() -> None:
               f"{median[3]:>16.1f} {median[4]:>11.1f} {best:>11.1f}  "
               f"{smoothing.get('method')} / {smoothing.get('iterations')}")
 
-    if set(DELTAS) <= set(totals):
+    if {"Delta", "Delta-float"} <= set(totals):
         print(f"Delta-float / Delta (median totals): {totals['Delta-float'] / totals['Delta']:.2f}")
 
 

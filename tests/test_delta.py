@@ -156,3 +156,14 @@ def test_plans_with_and_without_a_floating_platform(robots) -> None:
         lower, upper = robot.lower[robot.actuated_q], robot.upper[robot.actuated_q]
         assert np.all(result.actuated >= lower - 1e-9) and np.all(result.actuated <= upper + 1e-9)
         assert np.all(np.sign(result.det_a) == np.sign(result.det_a[0]))
+
+
+def test_plans_of_the_delta_without_redundancy(robots) -> None:
+    """The 3RUU's plans (the inverse kinematics alone) along the pick-and-place, written three ways:
+    the motors of the closed form (1e-9), the loops closed."""
+    for platform in ("leg", "floating", "spherical"):
+        robot = robots["3RUU", platform]
+        result = plan(robot, DATA / "tasks" / "pick_and_place.toml")
+        np.testing.assert_allclose(result.actuated, closed_form.inverse_kinematics(result.pose)["theta"], rtol=0,
+                                   atol=1e-9)
+        assert np.abs(robot.loop_residual(result.q)).max() < 1e-9
