@@ -131,7 +131,8 @@ def _inspect_data(robot) -> dict:
                  "reference": robot.equations.task.reference,
                  "characteristic_length": robot.equations.task.characteristic_length,
                  "joints": robot.task_joint_names},
-        "working_mode": {"blocks": [list(b.joints) for b in robot.mode_blocks], "home": list(robot.home_mode)},
+        "working_mode": {"blocks": [list(b.joints) for b in robot.mode_blocks], "home": list(robot.home_mode),
+                         "cuts": [b.cut for b in robot.mode_blocks]},  # a leg's point block: its cut
         "idle_freedoms": [{"held": f.held, "joints": list(f.joints)} for f in robot.idle_freedoms],
         "home": {"pose": robot.pose(robot.q_home).tolist(), "actuated": robot.actuated(robot.q_home).tolist()},
     }
@@ -156,9 +157,10 @@ def _print_inspect(data: dict) -> None:
     print(f"  loops: {len(data['loops'])}, structural rank {data['structural_rank']} (nv = {data['nv']})")
     for loop in data["loops"]:
         print(f"    {loop['name']:<16} {loop['type']:<10} {loop['rows']} rows, independent: {loop['kept']}")
+    mode = data["working_mode"]
     print("  working mode blocks (home signs): "
-          + ", ".join(f"[{' '.join(b)}]={s:+d}" for b, s in zip(data["working_mode"]["blocks"],
-                                                                data["working_mode"]["home"])))
+          + ", ".join((f"leg at {c}: " if c else "") + f"[{' '.join(b)}]={s:+d}"
+                      for b, s, c in zip(mode["blocks"], mode["home"], mode["cuts"])))
     print(f"  {'joint':<12} {'role':<9} {'type':<10} {'lower':>10} {'upper':>10} {'velocity':>10}")
     for joint in data["joints"]:
         role = joint["role"] + ("*" if joint["redundant"] else "")

@@ -10,6 +10,7 @@ import pinocchio as pin
 import pytest
 
 import redres
+from redres import cli
 from redres.exceptions import WorkingModeChanged
 from redres.model.loading import bundled_robots
 from tests.reference import delta_closed_form as closed_form
@@ -138,3 +139,11 @@ def test_a_path_keeps_every_leg_in_its_branch(delta):
                                rtol=0, atol=1e-9)
     with pytest.raises(WorkingModeChanged, match=r"t = 0\.0000 s: .*the leg at cut 'cut_3'"):
         delta.inverse_kinematics_path(poses, none, q_start=guesses[20], times=times)
+
+
+def test_inspect_names_the_legs_blocks(capsys):
+    assert cli.main(["inspect", str(DELTA), "--trust-xacro"]) == 0  # revolute only: leg 1 carries the platform
+    text = capsys.readouterr().out
+    for i in (2, 3):
+        assert f"leg at cut_{i}: [theta_{i} e{i}_u e{i}_w]=+1" in text
+    assert "leg at cut_1" not in text
