@@ -175,3 +175,22 @@ def test_name_mot_names_the_actuators_in_place_of_the_urdf_transmissions(tmp_pat
     (folder / "robot.yaml").write_text((FOLDER / "robot.yaml").read_text())
     robot = load(folder)
     assert robot.actuated_names == ["mot1", "mot2"] and robot.mobility.actuators == 2
+
+
+def test_point_cut_with_fixed_closing_joints_plans_the_same_motors(tmp_path, planned):
+    """The same five-bar as Gepetto's 3d variants write it: the closing joints FIXED (joint_name /
+    joint_type), a point cut (type 3d): no idle freedom, mounted too, and the motors along the
+    task are the closed form again (1e-9), in the plan's working mode."""
+    folder = tmp_path / "point_cut"
+    folder.mkdir()
+    (folder / "robot.urdf").write_text((FOLDER / "robot.urdf").read_text())
+    (folder / "robot.yaml").write_text("closed_loop: [['cut1', 'cut2']]\ntype: ['3d']\nname_mot: ['mot1', 'mot2']\n"
+                                       "joint_name: ['closing1', 'closing2']\njoint_type: ['FIXED', 'FIXED']\n")
+    robot = load(folder)
+    assert robot.mobility.idle == 0 and robot.mobility.mechanism == 2 and "closing1" not in robot.joint_names
+    point = redres.plan(robot, TASK)
+    for leg in range(2):
+        branch = min((1.0, -1.0), key=lambda b: abs(wrapped(point.actuated[0, leg]
+                                                            - circle_intersection(point.pose[0], leg, b))))
+        expected = [circle_intersection(pose, leg, branch) for pose in point.pose]
+        np.testing.assert_allclose(wrapped(point.actuated[:, leg] - expected), 0.0, atol=1e-9)

@@ -9,7 +9,8 @@ optimisation over all joints from the neutral configuration). :func:`mount` find
 kind of point in two phases:
 
 1. **Closing**: damped Gauss-Newton (Levenberg-Marquardt) steps of least norm on all the
-   cuts' rows, with a backtracking line search on the residual's squared norm, from ``q0``;
+   cuts' rows, with a backtracking line search on the residual's squared norm, from ``q0``
+   (and, if that stalls, from a few seeded random configurations near it: :data:`RESTARTS`);
 2. **Nearest**: steps that slide along the closed set toward ``q0`` (the tangential part of
    -(q (-) q0), projected on the null space of the constraint Jacobian), each followed by
    phase 1 again; kept only while |q (-) q0| decreases. The result is a closed configuration
@@ -33,6 +34,11 @@ from .closure import LoopConstraint
 
 TOLERANCE = 1e-12
 """Residual max-norm of a closed configuration [m, rad]."""
+
+RESTARTS, RESTART_SPREAD = 8, 0.1
+"""Where phase 1 stops with the loops open (a stationary point of the residual, such as legs
+stretched along one line, whose Jacobian has a zero row), it starts again from the guess moved
+by this many seeded normal draws of this size [rad or m per velocity coordinate]."""
 
 
 def loop_terms(model: pin.Model, data: pin.Data, loops: Sequence[LoopConstraint],
@@ -102,6 +108,12 @@ def mount(model: pin.Model, loops: Sequence[LoopConstraint], q0: np.ndarray, ite
     """
     data = model.createData()
     q, residual = close_all(model, data, loops, q0)
+    generator = np.random.default_rng(0)  # seeded: the same home every load
+    for _ in range(RESTARTS):
+        if residual < TOLERANCE:
+            break
+        start = pin.integrate(model, q0, RESTART_SPREAD * generator.standard_normal(model.nv))
+        q, residual = min((close_all(model, data, loops, start), (q, residual)), key=lambda found: found[1])
     if residual >= TOLERANCE:
         raise ClosureNotSatisfied(f"no closed configuration found near the home guess (least residual "
                                   f"{residual:.3g} with every joint free)", residual)
