@@ -177,20 +177,25 @@ def test_name_mot_names_the_actuators_in_place_of_the_urdf_transmissions(tmp_pat
     assert robot.actuated_names == ["mot1", "mot2"] and robot.mobility.actuators == 2
 
 
-def test_point_cut_with_fixed_closing_joints_plans_the_same_motors(tmp_path, planned):
-    """The same five-bar as Gepetto's 3d variants write it: the closing joints FIXED (joint_name /
-    joint_type), a point cut (type 3d): no idle freedom, mounted too, and the motors along the
-    task are the closed form again (1e-9), in the plan's working mode."""
-    folder = tmp_path / "point_cut"
+@pytest.mark.parametrize("yaml, idle", [
+    ("type: ['3d']\njoint_name: ['closing1', 'closing2']\njoint_type: ['FIXED', 'FIXED']\n", 0),
+    ("type: ['6d']\njoint_name: ['closing1']\njoint_type: ['SPHERICAL']\n", 1),
+], ids=["point cut, closing joints FIXED", "weld, closing1 SPHERICAL"])
+def test_the_same_five_bar_written_otherwise_plans_the_same_motors(tmp_path, yaml, idle):
+    """The same five-bar as Gepetto's other files write it: the closing joints FIXED and a point cut
+    (as their 3d variants; this one stalls at neutral, legs along one line), or a spherical joint in
+    the weld (a quaternion to mount). Mounted too, and the motors along the task are the closed form
+    again (1e-9), in the plan's working mode."""
+    folder = tmp_path / "variant"
     folder.mkdir()
     (folder / "robot.urdf").write_text((FOLDER / "robot.urdf").read_text())
-    (folder / "robot.yaml").write_text("closed_loop: [['cut1', 'cut2']]\ntype: ['3d']\nname_mot: ['mot1', 'mot2']\n"
-                                       "joint_name: ['closing1', 'closing2']\njoint_type: ['FIXED', 'FIXED']\n")
+    (folder / "robot.yaml").write_text("closed_loop: [['cut1', 'cut2']]\nname_mot: ['mot1', 'mot2']\n" + yaml)
     robot = load(folder)
-    assert robot.mobility.idle == 0 and robot.mobility.mechanism == 2 and "closing1" not in robot.joint_names
-    point = redres.plan(robot, TASK)
+    assert robot.mobility.idle == idle and robot.mobility.mechanism == 2 + idle
+    plan = redres.plan(robot, TASK)
+    assert plan.meta["loop_residual"] < 1e-9
     for leg in range(2):
-        branch = min((1.0, -1.0), key=lambda b: abs(wrapped(point.actuated[0, leg]
-                                                            - circle_intersection(point.pose[0], leg, b))))
-        expected = [circle_intersection(pose, leg, branch) for pose in point.pose]
-        np.testing.assert_allclose(wrapped(point.actuated[:, leg] - expected), 0.0, atol=1e-9)
+        branch = min((1.0, -1.0), key=lambda b: abs(wrapped(plan.actuated[0, leg]
+                                                            - circle_intersection(plan.pose[0], leg, b))))
+        expected = [circle_intersection(pose, leg, branch) for pose in plan.pose]
+        np.testing.assert_allclose(wrapped(plan.actuated[:, leg] - expected), 0.0, atol=1e-9)
