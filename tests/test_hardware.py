@@ -247,7 +247,8 @@ def test_sim_backend_runs_the_plan(robot, plan, hardware):
 
 def test_sim_backend_keeps_to_its_limits_and_stops_on_exit(robot, plan, hardware):
     limits = axis_limits(robot, hardware)
-    drives = SimBackend(robot.actuated_names)
+    trace: list[np.ndarray] = []
+    drives = SimBackend(robot.actuated_names, on_step=trace.append)  # the positions after every period
     halts = []
     drives.halt = lambda: halts.append(True)  # what the context manager calls on the way out
     with pytest.raises(RuntimeError), drives:
@@ -255,10 +256,9 @@ def test_sim_backend_keeps_to_its_limits_and_stops_on_exit(robot, plan, hardware
             drives.enable()
             start = drives.positions()
             target = start + np.r_[1.0, 0, 0, 0.1, 0, 0]
-            trace = [start]
-            while not np.allclose(drives.positions(), target, atol=1e-12):
-                drives._step(target, brake=True)
-                trace.append(drives.positions())
+            trace.append(start)
+            drives.move_to(target)
+            assert np.allclose(trace[-1], target, atol=1e-12) and np.array_equal(drives.positions(), trace[-1])
             raise RuntimeError("stop")
     assert halts == [True]
     speed = np.abs(np.diff(trace, axis=0)) / 1e-3
@@ -419,7 +419,7 @@ def test_epos2_homing_quick_stop_and_fault_reset(tmp_path, robot):
         backend.quick_stop()
         time.sleep(0.05)
         assert all(d.state == "quick stop active" for d in drives.drives.values())
-        drives._fault(drives.drives["theta_3"], 0x2310)  # a fault outside a run, as a drive would raise one
+        drives.raise_fault("theta_3", 0x2310)  # a fault outside a run, as a drive would raise one
         time.sleep(0.05)
         with pytest.raises(HardwareError, match=r"theta_3 \(node 3\) is in fault \(EMCY 0x2310 over-current\)"):
             backend.enable()

@@ -8,6 +8,7 @@ millisecond. No bus, no dependency: for dry runs and tutorials.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -28,11 +29,15 @@ class SimBackend(DriveBackend):
         hardware: Unused (the limits come from :meth:`configure`).
         realtime: Run trajectories at wall-clock speed (default: as fast as possible).
         start: Initial joint positions (default: zeros).
+        on_step: Called with the joint positions [rad or m] after every control period of a move
+            or a trajectory (a hook to watch the motion, e.g. in tests).
     """
 
-    def __init__(self, names: list[str], hardware=None, realtime: bool = False, start=None):
+    def __init__(self, names: list[str], hardware=None, realtime: bool = False, start=None,
+                 on_step: Callable[[np.ndarray], None] | None = None):
         super().__init__(names)
         self.realtime = realtime
+        self.on_step = on_step
         self._position = np.zeros(len(names)) if start is None else np.array(start, dtype=float)
         self._velocity = np.zeros(len(names))
         self._speed = np.full(len(names), np.inf)
@@ -79,6 +84,8 @@ class SimBackend(DriveBackend):
         """One control period towards ``target`` (``brake``: a move to rest there)."""
         self._position, self._velocity = step_towards(self._position, self._velocity, target, self._speed,
                                                       self._acceleration, STEP, brake)
+        if self.on_step is not None:
+            self.on_step(self._position.copy())
 
     def positions(self) -> np.ndarray:
         return self._position.copy()

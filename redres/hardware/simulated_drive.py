@@ -173,6 +173,11 @@ class SimulatedDrives:
         drive = self.drives[actuator or self.hardware.axes[0].actuator]
         drive.injections.append(_Injection(fault, at))
 
+    def raise_fault(self, actuator: str, code: int) -> None:
+        """Put the drive of ``actuator`` in fault now, sending the EMCY ``code`` (as a drive raises one
+        at any time, in or outside a run)."""
+        self._fault(self.drives[actuator], code)
+
     def positions(self) -> np.ndarray:
         """The motors' joint positions [rad or m], from their actual counts."""
         return np.array([float(axis.units.position(self.drives[axis.actuator].actual))
