@@ -147,3 +147,14 @@ def test_inspect_names_the_legs_blocks(capsys):
     for i in (2, 3):
         assert f"leg at cut_{i}: [theta_{i} e{i}_u e{i}_w]=+1" in text
     assert "leg at cut_1" not in text
+
+
+@pytest.mark.parametrize("name, variant", [("3prrr", "3PRRR"), ("hexapod", "6-PUPS"), ("five_bar", None)])
+def test_legs_that_are_blocks_of_their_own_get_no_point_block(name, variant):
+    """Where every leg is a diagonal block already (the bundled robots), the mode is as before:
+    one sign per block, no leg block added."""
+    robot = redres.load(name, **({"variant": variant} if variant else {}))
+    assert robot.mode_blocks and all(block.cut is None for block in robot.mode_blocks)
+    assert len(robot.home_mode) == len(robot.mode_blocks)
+    if name == "3prrr":
+        assert [block.joints for block in robot.mode_blocks] == [(f"theta_{i}", f"beta_{i}") for i in (1, 2, 3)]
