@@ -4,8 +4,8 @@ The 3PRRR's variants on the pick-and-place, and the spatial hexapod's (6-UPS, 6-
 turn task (6 task coordinates with a rotation vector; the 6-PUPS has 6 redundant carriages), and
 the test Delta's PRUU+2RUU (tests/data/delta/) on its pick-and-place, written with revolute
 joints only ("Delta") and with its platform on a floating joint ("Delta-float"), with the ratio
-of their median totals (issue 14's target: within 2x), and its non-redundant 3RUU written the
-same two ways and with S-S rods in Gepetto's format ("3RUU-S-S").
+of their median totals (issue 14's target: within 2x), and in Gepetto's format with S-S rods
+("Delta-S-S"); its non-redundant 3RUU written the same three ways.
 
 Run: python benchmarks/bench_pipeline.py [--repeats N] [--glibc-defaults]. Prints a table
 per variant (median over the repeats, and the best total); asserts nothing about time. The
@@ -31,11 +31,13 @@ ROBOTS = {"3RRR": "3prrr", "PRRR+2RRR": "3prrr", "2PRRR+RRR": "3prrr", "3PRRR": 
           "6-UPS": "hexapod", "6-PUPS": "hexapod"}
 """Variant -> bundled robot."""
 DELTA = Path(__file__).resolve().parent.parent / "tests" / "data" / "delta"
-DELTAS = {"Delta": ("PRUU+2RUU", "leg"), "Delta-float": ("PRUU+2RUU", "floating"), "3RUU": ("3RUU", "leg"),
-          "3RUU-float": ("3RUU", "floating"), "3RUU-S-S": ("3RUU", "spherical")}
+DELTAS = {"Delta": ("PRUU+2RUU", "leg"), "Delta-float": ("PRUU+2RUU", "floating"),
+          "Delta-S-S": ("PRUU+2RUU", "spherical"), "3RUU": ("3RUU", "leg"), "3RUU-float": ("3RUU", "floating"),
+          "3RUU-S-S": ("3RUU", "spherical")}
 """The test Delta -> its xacro's variant and platform arguments ("spherical": the Gepetto-format
-folder, two S-S rods per leg); the 3RUU ones have no redundancy (their plans are the inverse
-kinematics alone), all on the Delta's pick-and-place."""
+folders, two S-S rods per leg); the 3RUU ones have no redundancy (their plans are the inverse
+kinematics alone), all on the Delta's pick-and-place with its plan.toml."""
+SPHERICAL = {"3RUU": "spherical", "PRUU+2RUU": "spherical_carriage"}
 
 
 def _load(variant: str):
@@ -43,7 +45,7 @@ def _load(variant: str):
         return redres.load(ROBOTS[variant], variant=variant)
     delta_variant, platform = DELTAS[variant]
     if platform == "spherical":
-        return redres.load(DELTA / "spherical")
+        return redres.load(DELTA / SPHERICAL[delta_variant])
     return redres.load(DELTA / "delta.urdf.xacro", trust_xacro=True, variant=delta_variant, platform=platform)
 
 
@@ -68,7 +70,8 @@ def main() -> None:
         for _ in range(args.repeats):
             start = time.perf_counter()
             try:
-                result = plan(robot, DELTA / "tasks" / "pick_and_place.toml" if variant in DELTAS else None)
+                result = (plan(robot, DELTA / "tasks" / "pick_and_place.toml", DELTA / "plan.toml")
+                          if variant in DELTAS else plan(robot))
             except RedresError as error:
                 print(f"{variant:<11} cannot be planned with the default weights: {error}")
                 break

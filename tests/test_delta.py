@@ -143,12 +143,18 @@ def test_compiled_kinematics_against_pinocchio_on_the_spherical_delta(monkeypatc
 
 
 def test_plans_with_and_without_a_floating_platform(robots) -> None:
-    """The PRUU+2RUU's default task planned with either platform: the same plan (the same J and
-    carriage), its motors those of the closed form at its carriage, within their limits."""
+    """The PRUU+2RUU's default task planned with either platform, and written in Gepetto's format
+    with S-S rods (spherical joints, a free-flyer, 6 idle freedoms: tests/data/delta/spherical_carriage):
+    the same plan (the same J and carriage), its motors those of the closed form at its carriage,
+    within their limits."""
     plans = {platform: plan(robots["PRUU+2RUU", platform]) for platform in ("leg", "floating")}
-    leg, floating = plans["leg"], plans["floating"]
-    np.testing.assert_allclose(floating.zeta, leg.zeta, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(floating.actuated, leg.actuated, rtol=0, atol=1e-9)
+    spherical = redres.load(DATA / "spherical_carriage")
+    assert spherical.mobility.idle == 6 and spherical.redundant_names == ["zeta_1"]
+    plans["spherical"] = plan(spherical, DATA / "tasks" / "pick_and_place.toml", DATA / "plan.toml")
+    leg = plans["leg"]
+    for other in ("floating", "spherical"):
+        np.testing.assert_allclose(plans[other].zeta, leg.zeta, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(plans[other].actuated, leg.actuated, rtol=0, atol=1e-9)
     robot = robots["PRUU+2RUU", "leg"]
     for result in plans.values():
         expected = closed_form.inverse_kinematics(result.pose, result.zeta[:, 0])
