@@ -138,19 +138,32 @@ def _link(cost, index: int) -> str:
     return cost.model.frames[cost.geometry.geometryObjects[index].parentFrame].name
 
 
-def test_the_self_pairs_are_the_link_pairs_the_srdf_leaves_on(panda, self_clearance):
-    """Every pair of geometries on two bodies, less the SRDF's disabled links (read here apart)."""
+def _srdf_pairs(cost, srdf: Path) -> set[tuple[int, int]]:
+    """The pairs of geometries on two bodies that the SRDF (read here apart) does not disable."""
     disabled = {frozenset((item.get("link1"), item.get("link2")))
-                for item in ElementTree.parse(PANDA_SRDF).getroot().iter("disable_collisions")}
-    objects = self_clearance.geometry.geometryObjects
-    expected = {(a, b) for a in range(len(objects)) for b in range(a + 1, len(objects))
-                if objects[a].parentJoint != objects[b].parentJoint
-                and frozenset((_link(self_clearance, a), _link(self_clearance, b))) not in disabled}
+                for item in ElementTree.parse(srdf).getroot().iter("disable_collisions")}
+    objects = cost.geometry.geometryObjects
+    return {(a, b) for a in range(len(objects)) for b in range(a + 1, len(objects))
+            if objects[a].parentJoint != objects[b].parentJoint
+            and frozenset((_link(cost, a), _link(cost, b))) not in disabled}
+
+
+def test_the_self_pairs_are_the_link_pairs_the_srdf_leaves_on(panda, self_clearance):
+    """Every pair of geometries on two bodies, less the SRDF's disabled links."""
     found = {(pair.first, pair.second) for pair in self_clearance.geometry.collisionPairs}
     assert self_clearance.srdf == PANDA_SRDF  # found beside the URDF
-    assert found == expected and len(found) == 44  # none touches at home
+    assert found == _srdf_pairs(self_clearance, PANDA_SRDF) and len(found) == 44  # none touches at home
     names = {frozenset(map(lambda name: name.rsplit("_", 1)[0], pair)) for pair in self_clearance.pair_names()}
     assert frozenset(("panda_link2", "panda_hand")) in names and frozenset(("panda_link3", "panda_link4")) not in names
+
+
+def test_the_xarm_self_pairs_follow_its_srdf():
+    robot = redres.load("xarm7")
+    cost = COSTS.get("self_clearance")(robot)
+    srdf = ROBOT_DATA / "xarm_description" / "srdf" / "xarm7.srdf"
+    assert cost.srdf == srdf
+    assert {(pair.first, pair.second) for pair in cost.geometry.collisionPairs} == _srdf_pairs(cost, srdf)
+    assert len(cost.geometry.collisionPairs) == 11 and np.all(cost.distances(robot.q_home) > 0)
 
 
 def test_without_an_srdf_adjacent_links_are_left_out(tmp_path):
@@ -250,6 +263,22 @@ def test_self_clearance_gradient_matches_finite_differences_of_the_cost(panda, s
         zeta = generator.uniform(-0.3, 0.0, 1)
         q = panda.inverse_kinematics(pose, zeta, q_guess=q_fold)
         _check_zeta_gradient(panda, self_clearance, pose, zeta, q)
+
+
+def test_self_clearance_gradient_along_the_null_space(panda, self_clearance, q_fold):
+    """With the null-space parametrisation the cost is evaluated at q + N z: its gradient in z against
+    central differences of H(q + h N e_j)."""
+    from redres.null_space.kinematics import NullSpacePoints, null_bases, task_jacobian
+
+    jacobian = task_jacobian(panda, q_fold[None])[1]
+    bases = null_bases(jacobian)
+    value, gradient = self_clearance.evaluate(NullSpacePoints(panda, q_fold[None], bases, jacobian))
+    assert np.isfinite(value[0]) and value[0] < 0
+    step = 1e-6
+    shifted = [self_clearance.evaluate(KinematicPoints(panda, panda.integrate(q_fold[None], sign * step
+                                                                              * bases[:, :, 0])))[0][0]
+               for sign in (1.0, -1.0)]
+    assert gradient[0, 0] == pytest.approx((shifted[0] - shifted[1]) / (2 * step), rel=1e-5)
 
 
 def _coal_self_distances(robot):
