@@ -199,3 +199,45 @@ def test_the_same_five_bar_written_otherwise_plans_the_same_motors(tmp_path, yam
                                                             - circle_intersection(plan.pose[0], leg, b))))
         expected = [circle_intersection(pose, leg, branch) for pose in plan.pose]
         np.testing.assert_allclose(wrapped(plan.actuated[:, leg] - expected), 0.0, atol=1e-9)
+
+
+def test_assembly_rows_and_their_jacobian_against_finite_differences(tmp_path):
+    """The mount's exact rows far from closure (a weld, a hinge on tilted axes, a point), against
+    central differences along random tangents, on the five-bar with a spherical closing1 (so that
+    the cut frames turn out of the plane), 1e-6 relative."""
+    import copy
+
+    from redres.model import assembly
+
+    folder = tmp_path / "spherical"
+    folder.mkdir()
+    (folder / "robot.urdf").write_text((FOLDER / "robot.urdf").read_text())
+    (folder / "robot.yaml").write_text((FOLDER / "robot.yaml").read_text()
+                                       + "joint_name: ['closing1']\njoint_type: ['SPHERICAL']\n")
+    robot = load(folder)
+    weld = robot.equations.loops[0]
+    hinge, point = copy.copy(weld), copy.copy(weld)
+    hinge.type, point.type = "revolute", "spherical"
+    hinge.parent_axis, hinge.child_axis = np.array([0.6, 0.0, 0.8]), np.array([0.0, 0.8, 0.6])
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(1)
+    for loops in ([weld], [hinge], [point]):
+        q = pin.integrate(model, pin.neutral(model), rng.uniform(-1, 1, model.nv))
+        jacobian = assembly.loop_terms(model, data, loops, q)[1]
+        for _ in range(3):
+            v = rng.standard_normal(model.nv)
+            ahead = assembly.loop_terms(model, data, loops, pin.integrate(model, q, 1e-6 * v))[0]
+            behind = assembly.loop_terms(model, data, loops, pin.integrate(model, q, -1e-6 * v))[0]
+            np.testing.assert_allclose(jacobian @ v, (ahead - behind) / 2e-6, rtol=1e-6, atol=1e-8)
+
+
+def test_a_revolute_cut_with_opposite_axes_is_the_same_hinge(tmp_path):
+    """A hinge whose child axis is written -z closes as the +z one (its rows are those of a line)."""
+    source = Path(__file__).parent / "data" / "idle" / "five_bar_revolute_cut" / "five_bar_revolute_cut.urdf"
+    text = source.read_text()
+    assert text.count('<child_axis xyz="0 0 1"/>') == 1
+    (tmp_path / "flipped.urdf").write_text(text.replace('<child_axis xyz="0 0 1"/>', '<child_axis xyz="0 0 -1"/>'))
+    reference, flipped = redres.load(source), redres.load(tmp_path / "flipped.urdf")
+    pose = reference.pose(reference.q_home) + 0.01
+    np.testing.assert_allclose(flipped.actuated(flipped.inverse_kinematics(pose)),
+                               reference.actuated(reference.inverse_kinematics(pose)), atol=1e-9)

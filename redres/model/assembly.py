@@ -18,8 +18,8 @@ kind of point in two phases:
 
 The rows here are exact far from closure, where the model's own rows need not be (they are
 exact at closure, which is all the kinematics uses): a fixed cut's rotation rows are
-log3(R_p^T R_c) (zero only for equal frames: a half-turn is a residual of pi, not zero), a
-revolute cut's are the difference of the two world axes (zero only for the same direction).
+log3(R_p^T R_c) (zero only for equal frames: a half-turn is a residual of pi, not zero); a
+revolute cut's are the cross product of its two world axes, as the model's.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def loop_terms(model: pin.Model, data: pin.Data, loops: Sequence[LoopConstraint]
     """Every cut's rows at ``q`` (nq,), exact at any distance from closure, and their Jacobian (rows, nv).
 
     Translation rows p_child - p_parent [m] (world); a fixed cut adds log3(R_p^T R_c) [rad], a
-    revolute cut R_c a_c - R_p a_p (its axes in the world).
+    revolute cut (R_p a_p) x (R_c a_c) (its axes in the world, on one line either way).
     """
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
@@ -61,10 +61,11 @@ def loop_terms(model: pin.Model, data: pin.Data, loops: Sequence[LoopConstraint]
             relative = parent.rotation.T @ child.rotation
             residuals.append(pin.log3(relative))
             jacobians.append(pin.Jlog3(relative) @ child.rotation.T @ (j_child[3:] - j_parent[3:]))
-        elif loop.type == "revolute":
+        elif loop.type == "revolute":  # the hinge's line: parallel or opposite axes are the same hinge
             a_parent, a_child = parent.rotation @ loop.parent_axis, child.rotation @ loop.child_axis
-            residuals.append(a_child - a_parent)
-            jacobians.append(pin.skew(a_parent) @ j_parent[3:] - pin.skew(a_child) @ j_child[3:])
+            residuals.append(np.cross(a_parent, a_child))
+            jacobians.append(pin.skew(a_child) @ pin.skew(a_parent) @ j_parent[3:]
+                             - pin.skew(a_parent) @ pin.skew(a_child) @ j_child[3:])
     if not residuals:
         return np.zeros(0), np.zeros((0, model.nv))
     return np.concatenate(residuals), np.vstack(jacobians)
