@@ -16,6 +16,10 @@ from bundled import load_variant
 from reference.spatial_loops import spatial_loop_urdf
 
 
+NO_TASK = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros((4, 3)))
+"""The compiled kernels' task arguments for loop rows alone."""
+
+
 def _both_paths(robot: redres.RobotModel, monkeypatch: pytest.MonkeyPatch, solve):
     """``solve()`` by the compiled pass, then by numpy on Pinocchio's kinematics."""
     compiled = solve()
@@ -135,14 +139,15 @@ def test_rotation_rows_jacobian_is_their_derivative_when_closed(spatial_loop: re
     np.testing.assert_allclose(variation, (matrices[0] - matrices[1]) / (2 * eps), rtol=0, atol=1e-7)
 
 
-def test_rotation_rows_newton_finds_the_same_roots_and_failures(spatial_loop: redres.RobotModel,
-                                                                 monkeypatch) -> None:
-    """The compiled Newton on loop rotation rows against the numpy Newton on Pinocchio's kinematics."""
-    robot = spatial_loop
-    rng = np.random.default_rng(15)
-    poses = robot.pose(robot.q_home) + rng.uniform(-0.01, 0.01, (12, 2))
-    poses[::5] += 5.0  # out of reach: Newton fails there
-    guess = robot.q_home + 0.02 * rng.standard_normal((12, robot.model.nq))
+def _assert_same_newton(robot: redres.RobotModel, monkeypatch: pytest.MonkeyPatch, seed: int, spread: float) -> None:
+    """newton.solve from configurations ``spread`` [rad or m] about home to poses 0.01 about home's,
+    every fifth out of reach: the compiled pass and the numpy Newton on Pinocchio's kinematics find
+    the same roots (1e-10), fail at the same poses, and end at the same Jacobians."""
+    rng = np.random.default_rng(seed)
+    poses = robot.pose(robot.q_home) + rng.uniform(-0.01, 0.01, (12, len(robot.task_coordinates)))
+    poses[::5, 0] += 5.0  # out of reach: Newton fails there
+    guess = robot.data.tree.integrate(np.repeat(robot.q_home[None], 12, axis=0),
+                                      spread * rng.standard_normal((12, robot.model.nv)))
     solve = lambda: newton.solve(robot.data, guess, robot.layout.unknown_v, poses)  # noqa: E731
     (q, converged, matrices, norms), (q_ref, converged_ref, matrices_ref, norms_ref) = \
         _both_paths(robot, monkeypatch, solve)
@@ -155,6 +160,12 @@ def test_rotation_rows_newton_finds_the_same_roots_and_failures(spatial_loop: re
     np.testing.assert_allclose(robot.pose(q[converged]), poses[converged], atol=1e-11)
 
 
+def test_rotation_rows_newton_finds_the_same_roots_and_failures(spatial_loop: redres.RobotModel,
+                                                                 monkeypatch) -> None:
+    """The compiled Newton on loop rotation rows against the numpy Newton on Pinocchio's kinematics."""
+    _assert_same_newton(spatial_loop, monkeypatch, 15, 0.02)
+
+
 def test_rotation_rows_close_the_loop_alone(spatial_loop: redres.RobotModel, monkeypatch) -> None:
     """Forward kinematics through the rotation rows: the same closed configurations on both paths."""
     robot = spatial_loop
@@ -164,6 +175,72 @@ def test_rotation_rows_close_the_loop_alone(spatial_loop: redres.RobotModel, mon
     np.testing.assert_allclose(q, q_ref, atol=1e-10)
     np.testing.assert_array_equal(robot.actuated(q), actuated)
     assert np.abs(robot.loop_residual(q)).max() < 1e-11
+
+
+@pytest.fixture(scope="module", params=["hexapod 6-UPS", "z rx tilted", "y rz tilted", "x y tilted"])
+def task_robot(request, tmp_path_factory) -> redres.RobotModel:
+    """Robots whose task rows are no rows of the task frame's world Jacobian: the hexapod's spatial
+    pose (a rotation vector), and a spatial loop's point with a rotation-vector component, a planar
+    angle or positions, each in a turned reference frame."""
+    if request.param == "hexapod 6-UPS":
+        return redres.load("hexapod", variant="6-UPS")
+    coordinates = request.param.removesuffix(" tilted")
+    path = tmp_path_factory.mktemp("tasks") / "loop.urdf"
+    path.write_text(spatial_loop_urdf("revolute", coordinates=coordinates, tilted=True))
+    return redres.load(path)
+
+
+def test_task_rows_match_the_general_path(task_robot: redres.RobotModel) -> None:
+    """The compiled task rows (positions in the reference frame, a planar angle in it, a rotation
+    vector with J_log) against TaskCoordinates.terms in numpy, off the closed set."""
+    robot = task_robot
+    assert not robot.equations.compiled_task and robot.equations.fast
+    rng = np.random.default_rng(16)
+    q = np.array([robot.data.tree.integrate(robot.q_home[None], 0.3 * rng.standard_normal((1, robot.model.nv)))[0]
+                  for _ in range(9)])
+    poses = robot.pose(q) + 0.05 * rng.standard_normal((9, len(robot.task_coordinates)))
+    states = robot.data.states(q)
+    general = ClosureEquations(robot.model.nv, robot.equations.loops, robot.equations.task)
+    residual, matrix = robot.equations.system(states, poses)
+    expected_residual, expected_matrix = general.system(states, poses)
+    np.testing.assert_allclose(residual, expected_residual, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(matrix, expected_matrix, rtol=0, atol=1e-14 * np.abs(expected_matrix).max())
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-3, 0.04, 0.06, 1.0, 2.6, 2.9, 3.1, 3.14159])
+def test_rotation_vector_rows_at_any_angle(angle: float) -> None:
+    """The compiled rotation-vector rows on synthetic frame states: log3 through its small-angle and
+    near-pi branches and J_log through its series and closed form, against TaskCoordinates.terms."""
+    import pinocchio as pin
+
+    from redres.model import closure_kernels
+    from redres.model.task_coordinates import TaskCoordinates
+
+    rng = np.random.default_rng(int(angle * 1000) + 17)
+    reference = pin.SE3(pin.rpy.rpyToMatrix(0.3, -0.6, 1.1), np.array([0.2, -0.1, 0.4]))
+    task = TaskCoordinates(("ry", "x", "rz", "z", "rx"), "reference", reference.translation, reference.rotation)
+    axes = rng.standard_normal((6, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    rotations = np.array([reference.rotation @ pin.exp3(angle * a) for a in axes])[:, None]
+    positions = rng.standard_normal((6, 1, 3))
+    jacobians = rng.standard_normal((6, 1, 6, 4))
+    poses = 0.1 * rng.standard_normal((6, 5))
+    equations = ClosureEquations(4, (), task, selected=True)
+    assert not equations.compiled_task
+    residual, matrix = closure_kernels.systems(positions, rotations, jacobians, poses, *equations.gather,
+                                               *equations.row_kinds, *equations.task_kinds)
+    values, expected = task.terms(positions[:, 0], rotations[:, 0], jacobians[:, 0])
+    # within 3e-6 of pi, arccos amplifies the trace's rounding (1e-16) to ~4e-11 in phi: in theta and J_log
+    tolerance = 1e-13 if angle < 3.14 else 1e-10
+    np.testing.assert_allclose(residual, task.error(values, poses), rtol=0, atol=tolerance)
+    np.testing.assert_allclose(matrix, expected, rtol=0, atol=tolerance)
+    np.testing.assert_allclose(np.linalg.norm(values[:, [4, 0, 2]], axis=1), angle, rtol=0, atol=1e-10)
+
+
+def test_task_rows_newton_finds_the_same_roots_and_failures(task_robot: redres.RobotModel, monkeypatch) -> None:
+    """The compiled Newton on spatial-pose and reference-frame task rows against the numpy Newton on
+    Pinocchio's kinematics."""
+    _assert_same_newton(task_robot, monkeypatch, 18, 0.005)
 
 
 def test_newton_turns_a_spherical_joint_onto_its_closed_form_root() -> None:
@@ -199,7 +276,7 @@ def test_newton_turns_a_spherical_joint_onto_its_closed_form_root() -> None:
     solved, converged, matrices, _ = closure_kernels.newton(
         start, np.zeros((len(start), 0)), free, *tree.configuration_layout, tree.state_arguments,
         len(frames) * 6 * model.nv, child, parent, component, np.zeros(3, dtype=np.intp), np.zeros((3, 3, 3)),
-        np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool), 1e-12, 1e-6, 10.0, 30)
+        *NO_TASK, 1e-12, 1e-6, 10.0, 30)
     assert converged.all()
     np.testing.assert_array_equal(solved[:, 0], start[:, 0])  # the slide is not solved for
     np.testing.assert_allclose(np.linalg.norm(solved[:, 1:], axis=1), 1.0, rtol=0, atol=1e-15)
@@ -279,8 +356,7 @@ def test_newton_places_a_free_body_at_its_closed_form_root(kind: str) -> None:
     solved, converged, _, _ = closure_kernels.newton(
         start, np.zeros((len(start), 0)), np.arange(model.nv, dtype=np.intp), *tree.configuration_layout,
         tree.state_arguments, len(frames) * 6 * model.nv, child, child + 1, component,
-        np.zeros(len(rows), dtype=np.intp), np.zeros((len(rows), 3, 3)), np.zeros(0, dtype=np.intp),
-        np.zeros(0, dtype=bool), 1e-12, 1e-6, 10.0, 30)
+        np.zeros(len(rows), dtype=np.intp), np.zeros((len(rows), 3, 3)), *NO_TASK, 1e-12, 1e-6, 10.0, 30)
     assert converged.all()
     for q in solved:
         pin.forwardKinematics(model, data, q)

@@ -5,8 +5,10 @@ A kept translation row is the difference of one row of two cut frames' positions
 LWA Jacobians; a revolute cut's rotation row is (R_p d) . ((R_p a_p) x (R_c a_c)), its Jacobian
 row (R_p d)^T (J_c - J_p) (angular rows); a fixed cut's rotation row k is row k of
 R_p log3(R_p^T R_c), its Jacobian row k of J_c - J_p (the formulas of
-:class:`~redres.model.closure.LoopConstraint`). The task rows are frame 0's (the angle about z as
-atan2(R[1, 0], R[0, 0]), its error wrapped to [-pi, pi)). :func:`systems` builds them from
+:class:`~redres.model.closure.LoopConstraint`). The task rows are frame 0's coordinates, those of
+:class:`~redres.model.task_coordinates.TaskCoordinates` (positions in a reference frame, a planar
+angle, a rotation vector log3 with J_log), the angles' errors wrapped to [-pi, pi) but the
+rotation vector's. :func:`systems` builds them from
 frame states at many configurations; :func:`newton` iterates the inverse kinematics of a tree of
 natively supported joints without returning to Python between iterations, by the rules of
 :func:`~redres.model.newton.solve` (whose :class:`~redres.model.newton.NewtonRules` it is passed),
@@ -15,7 +17,7 @@ which runs every other case in numpy. Built with the package (Cython).
 
 import numpy as np
 
-from libc.math cimport INFINITY, M_PI, acos, atan2, cos, fmod, sin, sqrt
+from libc.math cimport INFINITY, M_PI, acos, atan2, cos, fmod, sin, sqrt, tan
 
 from redres.model.map_kernels cimport solve_in_place
 from redres.model.tree_kernels cimport configuration_states, flags
@@ -56,15 +58,130 @@ cdef double _world_log_component(const double[:, :] parent, const double[:, :] c
     return value
 
 
+cdef double _series_c(double angle) noexcept nogil:
+    """c(phi) = 1/phi^2 - (1 + cos phi)/(2 phi sin phi) of J_log, by its series below 0.05 rad (as
+    :func:`redres.model.task_coordinates._c_and_derivative`)."""
+    cdef double a2 = angle * angle
+    if angle < 0.05:
+        return 1.0 / 12.0 + a2 / 720.0 + a2 * a2 / 30240.0 + a2 * a2 * a2 / 1209600.0
+    return 1.0 / a2 - 1.0 / tan(0.5 * angle) / (2.0 * angle)
+
+
+cdef void _log3(const double relative[3][3], double* theta) noexcept nogil:
+    """theta = log3(relative) [rad], |theta| < pi, by the formulas of
+    :func:`redres.model.task_coordinates.log3` (the axis from the symmetric part near pi)."""
+    cdef double cosine = min(1.0, max(-1.0, 0.5 * (relative[0][0] + relative[1][1] + relative[2][2] - 1.0)))
+    cdef double angle = acos(cosine), sine = sin(angle), factor, size, best, dot
+    cdef double vee[3]
+    cdef double axis[3]
+    cdef Py_ssize_t m, column = 0
+    vee[0] = 0.5 * (relative[2][1] - relative[1][2])
+    vee[1] = 0.5 * (relative[0][2] - relative[2][0])
+    vee[2] = 0.5 * (relative[1][0] - relative[0][1])
+    if cosine >= -0.9:
+        factor = 1.0 + angle * angle / 6.0 if angle < 1e-6 else angle / sine
+        for m in range(3):
+            theta[m] = factor * vee[m]
+        return
+    best = -INFINITY  # R + R^T = 2 cos I + 2 (1 - cos) n n^T: n n^T's largest diagonal entry's column
+    for m in range(3):
+        if (relative[m][m] - cosine) / (1.0 - cosine) > best:
+            best, column = (relative[m][m] - cosine) / (1.0 - cosine), m
+    for m in range(3):
+        axis[m] = (0.5 * (relative[m][column] + relative[column][m]) - (cosine if m == column else 0.0)) / (1.0 - cosine)
+    size = sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+    dot = axis[0] * vee[0] + axis[1] * vee[1] + axis[2] * vee[2]
+    for m in range(3):
+        theta[m] = angle * axis[m] / size * (-1.0 if dot < 0.0 else 1.0)
+
+
+cdef void _fill_task(const double[:] position, const double[:, :] rotation, const double[:, :] jacobian,
+                     const double[:] pose, const Py_ssize_t[:] task_kind, const Py_ssize_t[:] task_component,
+                     const double[:, :] reference, const Py_ssize_t[:] columns, double[:] residual,
+                     double[:, ::1] matrix) noexcept nogil:
+    """The task rows of one configuration: residuals (``pose.shape[0]`` of them) and Jacobian columns
+    ``columns``, from the task frame's position (3,), rotation (3, 3) and LWA Jacobian (6, nv).
+
+    Kinds (:attr:`~redres.model.equations.ClosureEquations.task_kinds`): 3 row ``task_component``
+    of the LWA Jacobian itself (a world position, or 5: the angle about world z, atan2(R10, R00));
+    0 position component k in the reference frame F, R_F^T (p - p_F); 1 the planar angle of
+    R_F^T R; 2 component k of theta = log3(R_F^T R), its row (J_log(theta) R^T J_w)_k; angles'
+    errors wrapped to [-pi, pi) but the rotation vector's. ``reference``: R_F's rows then p_F (4, 3).
+    """
+    cdef Py_ssize_t tasks = task_kind.shape[0], t, k, c, a, b, m
+    cdef bint spatial = False
+    cdef double relative[3][3]
+    cdef double theta[3]
+    cdef double jlog[3][3]
+    cdef double skew[3][3]
+    cdef double value, scale, along, across, weight, coefficient
+    for t in range(tasks):
+        spatial = spatial or task_kind[t] == 2
+    for a in range(3):  # R_F^T R
+        for b in range(3):
+            relative[a][b] = (reference[0, a] * rotation[0, b] + reference[1, a] * rotation[1, b]
+                              + reference[2, a] * rotation[2, b])
+    if spatial:
+        _log3(relative, theta)
+        skew[0][0], skew[0][1], skew[0][2] = 0.0, -theta[2], theta[1]
+        skew[1][0], skew[1][1], skew[1][2] = theta[2], 0.0, -theta[0]
+        skew[2][0], skew[2][1], skew[2][2] = -theta[1], theta[0], 0.0
+        coefficient = _series_c(sqrt(theta[0] * theta[0] + theta[1] * theta[1] + theta[2] * theta[2]))
+        for a in range(3):  # I + K / 2 + c K^2
+            for b in range(3):
+                value = skew[a][0] * skew[0][b] + skew[a][1] * skew[1][b] + skew[a][2] * skew[2][b]
+                jlog[a][b] = (1.0 if a == b else 0.0) + 0.5 * skew[a][b] + coefficient * value
+    for t in range(tasks):
+        k = task_component[t]
+        if task_kind[t] == 3:
+            for c in range(columns.shape[0]):
+                matrix[t, c] = jacobian[k, columns[c]]
+            if t < pose.shape[0]:
+                if k == 5:
+                    residual[t] = _wrap(atan2(rotation[1, 0], rotation[0, 0]) - pose[t])
+                else:
+                    residual[t] = position[k] - pose[t]
+        elif task_kind[t] == 0:
+            for c in range(columns.shape[0]):
+                matrix[t, c] = (reference[0, k] * jacobian[0, columns[c]] + reference[1, k] * jacobian[1, columns[c]]
+                                + reference[2, k] * jacobian[2, columns[c]])
+            if t < pose.shape[0]:
+                residual[t] = (reference[0, k] * (position[0] - reference[3, 0])
+                               + reference[1, k] * (position[1] - reference[3, 1])
+                               + reference[2, k] * (position[2] - reference[3, 2])) - pose[t]
+        elif task_kind[t] == 1:  # alpha' = w_z - c2 (b w_x + a w_y) / (a^2 + b^2), w = R_F^T J_w
+            across, along = relative[1][0], relative[0][0]
+            scale = relative[2][0] / (across * across + along * along)
+            for c in range(columns.shape[0]):
+                value = 0.0
+                for m in range(3):
+                    weight = -scale * along if m == 0 else (-scale * across if m == 1 else 1.0)
+                    value += weight * (reference[0, m] * jacobian[3, columns[c]] + reference[1, m] * jacobian[4, columns[c]]
+                                       + reference[2, m] * jacobian[5, columns[c]])
+                matrix[t, c] = value
+            if t < pose.shape[0]:
+                residual[t] = _wrap(atan2(across, along) - pose[t])
+        else:  # (J_log R^T J_w)_k
+            for c in range(columns.shape[0]):
+                value = 0.0
+                for m in range(3):
+                    value += jlog[k][m] * (rotation[0, m] * jacobian[3, columns[c]]
+                                           + rotation[1, m] * jacobian[4, columns[c]]
+                                           + rotation[2, m] * jacobian[5, columns[c]])
+                matrix[t, c] = value
+            if t < pose.shape[0]:
+                residual[t] = theta[k] - pose[t]
+
+
 cdef void _fill_system(const double[:, :] positions, const double[:, :, :] rotations, const double[:, :, :] jacobian,
                        const double[:] pose, const Py_ssize_t[:] child, const Py_ssize_t[:] parent,
                        const Py_ssize_t[:] component, const Py_ssize_t[:] row_kind, const double[:, :, :] row_vectors,
-                       const Py_ssize_t[:] task_rows, const unsigned char[:] angular,
+                       const Py_ssize_t[:] task_kind, const Py_ssize_t[:] task_component, const double[:, :] reference,
                        const Py_ssize_t[:] columns, double[::1] residual, double[:, ::1] matrix) noexcept nogil:
     """One configuration's residual (loop rows, then task errors: ``pose.shape[0]`` of them) and
     Jacobian columns ``columns`` (loop rows, then all task rows) from its frame states (F, 3),
     (F, 3, 3) and (F, 6, nv)."""
-    cdef Py_ssize_t loops = child.shape[0], r, i, j, k, c, t, m
+    cdef Py_ssize_t loops = child.shape[0], r, i, j, k, c, m
     cdef double direction[3]
     cdef double first[3]
     cdef double second[3]
@@ -92,21 +209,15 @@ cdef void _fill_system(const double[:, :] positions, const double[:, :, :] rotat
             residual[r] = positions[i, k] - positions[j, k]
         for c in range(columns.shape[0]):
             matrix[r, c] = jacobian[i, k, columns[c]] - jacobian[j, k, columns[c]]
-    for t in range(task_rows.shape[0]):
-        k = task_rows[t]
-        for c in range(columns.shape[0]):
-            matrix[loops + t, c] = jacobian[0, k, columns[c]]
-        if t < pose.shape[0]:
-            if angular[t]:
-                residual[loops + t] = _wrap(atan2(rotations[0, 1, 0], rotations[0, 0, 0]) - pose[t])
-            else:
-                residual[loops + t] = positions[0, min(k, 2)] - pose[t]
+    if task_kind.shape[0]:
+        _fill_task(positions[0], rotations[0], jacobian[0], pose, task_kind, task_component, reference, columns,
+                   residual[loops:], matrix[loops:])
 
 
 def systems(const double[:, :, :] positions, const double[:, :, :, :] rotations, const double[:, :, :, :] jacobians,
             const double[:, :] poses, const Py_ssize_t[:] child, const Py_ssize_t[:] parent,
             const Py_ssize_t[:] component, const Py_ssize_t[:] row_kind, const double[:, :, :] row_vectors,
-            const Py_ssize_t[:] task_rows, angular):
+            const Py_ssize_t[:] task_kind, const Py_ssize_t[:] task_component, const double[:, :] reference):
     """Residuals and Jacobians of the closure equations at N configurations.
 
     Args:
@@ -117,14 +228,15 @@ def systems(const double[:, :, :] positions, const double[:, :, :, :] rotations,
         row_kind, row_vectors: Each one's kind (0 translation, 1 a revolute cut's rotation row, 2
             a fixed cut's) and its vectors (d, a_p, a_c), shape (rows, 3, 3)
             (:meth:`~redres.model.closure.LoopConstraint.kept_row_kinds`).
-        task_rows, angular: The task rows of frame 0 (0-5) and which is the angle about z.
+        task_kind, task_component, reference: The task rows of frame 0: each one's kind and
+            component, and the reference frame (R_F's rows, then its origin; (4, 3)), as
+            :func:`_fill_task` reads them.
 
     Returns:
         Residuals (N, rows + poses.shape[1]) [m, rad] and Jacobians (N, rows + m, nv), loop rows first.
     """
     cdef Py_ssize_t count = jacobians.shape[0], nv = jacobians.shape[3], n
-    cdef Py_ssize_t loops = child.shape[0], tasks = task_rows.shape[0]
-    cdef const unsigned char[:] is_angular = flags(angular)
+    cdef Py_ssize_t loops = child.shape[0], tasks = task_kind.shape[0]
     residuals_array = np.empty((count, loops + poses.shape[1]))
     matrices_array = np.empty((count, loops + tasks, nv))
     cdef double[:, ::1] residuals = residuals_array
@@ -133,7 +245,7 @@ def systems(const double[:, :, :] positions, const double[:, :, :, :] rotations,
     with nogil:
         for n in range(count):
             _fill_system(positions[n], rotations[n], jacobians[n], poses[n], child, parent, component, row_kind,
-                         row_vectors, task_rows, is_angular, columns, residuals[n], matrices[n])
+                         row_vectors, task_kind, task_component, reference, columns, residuals[n], matrices[n])
     return residuals_array, matrices_array
 
 
@@ -220,7 +332,8 @@ cdef void _integrate_planar(double[:] q, Py_ssize_t i, double vx, double vy, dou
 def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] free, const Py_ssize_t[:] entry,
            const Py_ssize_t[:] layout, tuple tree, Py_ssize_t jacobian_size, const Py_ssize_t[:] child,
            const Py_ssize_t[:] parent, const Py_ssize_t[:] component, const Py_ssize_t[:] row_kind,
-           const double[:, :, :] row_vectors, const Py_ssize_t[:] task_rows, angular, double tolerance,
+           const double[:, :, :] row_vectors, const Py_ssize_t[:] task_kind, const Py_ssize_t[:] task_component,
+           const double[:, :] reference, double tolerance,
            double accept_step, double largest_step, Py_ssize_t iterations):
     """Newton on the loop rows (and the task rows, if ``poses`` has columns) for the ``free`` entries of q.
 
@@ -235,7 +348,8 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
             other columns of these.
         tree: The arguments of :func:`~redres.model.tree_kernels.frame_states` after q, without
             ``jacobian_size``; jacobian_size: F * 6 * nv.
-        child, parent, component, row_kind, row_vectors, task_rows, angular: As for :func:`systems`.
+        child, parent, component, row_kind, row_vectors, task_kind, task_component, reference: As
+            for :func:`systems`.
         tolerance: Residual max-norm at which a configuration has converged [m, rad].
         accept_step: A step smaller than this (max-norm) converges without a new evaluation.
         largest_step: A step larger than this (or not finite, from a singular system) fails.
@@ -249,13 +363,12 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
     cdef const Py_ssize_t[:] pair_frame = tree[8], pair_column = tree[9], fill_component = tree[10]
     cdef const Py_ssize_t[:] fill_pair = tree[11], fill_place = tree[12]
     cdef const unsigned char[:] revolute = flags(tree[2]), joint_unbounded = flags(tree[3])
-    cdef const unsigned char[:] is_angular = flags(angular)
     cdef const Py_ssize_t[:] multiple = tree[13]
     cdef const Py_ssize_t[:] column_axis = tree[14]
     cdef const double[:] slide = tree[15]
     cdef const double[:, :, :] constants = tree[4], frame_constants = tree[6]
     cdef Py_ssize_t count = q.shape[0], nv = entry.shape[0], size = free.shape[0], joints = parents.shape[0]
-    cdef Py_ssize_t frames = frame_joint.shape[0], rows = child.shape[0] + task_rows.shape[0]
+    cdef Py_ssize_t frames = frame_joint.shape[0], rows = child.shape[0] + task_kind.shape[0]
     cdef Py_ssize_t equations = child.shape[0] + poses.shape[1], n, r, c, i, iteration
     cdef double cosine, sine, first, second, largest
     cdef bint any_active
@@ -290,7 +403,7 @@ def newton(const double[:, :] q, const double[:, :] poses, const Py_ssize_t[:] f
                                      fill_pair, fill_place, joint_rotations, joint_origins, joint_axes, positions,
                                      rotations, jacobian, axes, origins, multiple, column_axis, slide)
                 _fill_system(positions, rotations, jacobian_rows, poses[n], child, parent, component, row_kind,
-                             row_vectors, task_rows, is_angular, free, residual, matrices[n])
+                             row_vectors, task_kind, task_component, reference, free, residual, matrices[n])
                 norms[n] = _largest(residual)
                 active[n] = False
                 if norms[n] < tolerance:

@@ -6,9 +6,10 @@ on :class:`~redres.model.tree_kinematics.FrameStates` for N configurations at on
 is the task frame and frames 1 + 2 i, 2 + 2 i the child and parent frames of loop i. Once the
 independent rows are selected, the kept loop rows (translation rows, and the rotation rows of
 revolute and fixed cuts) are built by the compiled :func:`~redres.model.closure_kernels.systems`
-(the fast path); the task rows too when they are rows of the task frame's world Jacobian (world
-positions and a planar angle about world z,
-:attr:`~redres.model.task_coordinates.TaskCoordinates.world_rows`), else in numpy beside them.
+(the fast path), the task rows with them: rows of the task frame's world Jacobian where they are
+(world positions and a planar angle about world z,
+:attr:`~redres.model.task_coordinates.TaskCoordinates.world_rows`), else positions in the
+reference frame, a planar angle in it or a rotation vector (:attr:`ClosureEquations.task_kinds`).
 """
 
 from __future__ import annotations
@@ -20,10 +21,10 @@ import numpy as np
 
 from . import closure_kernels
 from .closure import LoopConstraint
-from .task_coordinates import TaskCoordinates
+from .task_coordinates import COORDINATES, POSITION_COORDINATES, TaskCoordinates
 from .tree_kinematics import FrameStates, TreeKinematics
 
-_NO_ROWS, _NO_ANGLES = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.bool_)
+_NO_ROWS = np.zeros(0, dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -53,7 +54,11 @@ class ClosureEquations:
     """The task frame's LWA Jacobian rows (0-5) that the task rows read: the coordinates' own rows
     (:attr:`compiled_task`), else all six."""
     compiled_task: bool = field(init=False)
-    """The task rows are rows of the task frame's LWA Jacobian, built by the compiled kernels too."""
+    """The task rows are rows of the task frame's LWA Jacobian (their variations too)."""
+    task_kinds: tuple[np.ndarray, np.ndarray, np.ndarray] = field(init=False, repr=False)
+    """How the compiled kernels build each task row: its kind (3 a row of the LWA Jacobian, 0 a
+    position in the reference frame, 1 a planar angle in it, 2 a rotation vector's component), its
+    component, and the reference frame (its rotation's rows, then its origin [m]; (4, 3))."""
     variation_rows: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
     """(frame slots, components) of the Jacobian rows whose variations the fast path needs: the kept
     loop rows at the child, then at the parent frames, then the task rows."""
@@ -75,6 +80,7 @@ class ClosureEquations:
         rows = self.task.world_rows
         object.__setattr__(self, "compiled_task", rows is not None)
         object.__setattr__(self, "task_rows", np.arange(6) if rows is None else rows)
+        object.__setattr__(self, "task_kinds", self._task_kinds(rows))
         # the kept rows at the child, then at the parent frames, the task rows, then the three angular
         # rows of the child and of the parent frame of each revolute cut's rotation row
         projected = np.flatnonzero(self.row_kinds[0] == 1)
@@ -83,6 +89,16 @@ class ClosureEquations:
         object.__setattr__(self, "variation_rows", (
             np.concatenate([child, parent, [0] * len(self.task_rows), frames]).astype(int),
             np.concatenate([components, components, self.task_rows, angular]).astype(int)))
+
+    def _task_kinds(self, rows: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        names, task = self.task.names, self.task
+        if rows is not None:
+            kinds, components = np.full(len(names), 3), rows
+        else:
+            kinds = np.array([0 if n in POSITION_COORDINATES else 1 if task.planar else 2 for n in names])
+            components = np.array([COORDINATES.index(n) % 3 for n in names])
+        reference = np.vstack([task.axes, task.origin]) if len(names) else np.zeros((4, 3))
+        return kinds.astype(np.int64), np.asarray(components, dtype=np.int64), np.ascontiguousarray(reference, float)
 
     def keeping(self, rows: np.ndarray, task: TaskCoordinates | None = None) -> ClosureEquations:
         """The equations with only the loop rows ``rows`` (indices into all rows of all cuts, in order),
@@ -93,14 +109,11 @@ class ClosureEquations:
             start += loop.size
         return ClosureEquations(self.nv, tuple(loops), self.task if task is None else task, selected=True)
 
-    @property
-    def angular(self) -> np.ndarray:
-        """Which task coordinates are angles, shape (m,)."""
-        return self.task.angular
-
     def kernel_targets(self, poses: np.ndarray) -> np.ndarray:
-        """Poses (N, m) as the compiled kernels compare them with the task frame's world coordinates
-        (:attr:`compiled_task`: the reference frame's origin added to the positions)."""
+        """Poses (N, m) as the compiled kernels compare them with the task frame's coordinates (those
+        of :attr:`compiled_task` are world ones: the reference frame's origin added to the positions)."""
+        if not self.compiled_task:
+            return np.ascontiguousarray(poses, float)
         return np.ascontiguousarray(poses + np.where(self.task.angular, 0.0, self.task.origin_components), float)
 
     @property
@@ -152,17 +165,12 @@ class ClosureEquations:
         The task residual is the task coordinates' error from ``poses`` (N, m), a planar angle's
         wrapped to [-pi, pi); without ``poses`` it is left out.
         """
-        if self.fast and self.compiled_task:
+        if self.fast:
             return closure_kernels.systems(states.positions, states.rotations, states.jacobians,
                                            np.zeros((len(states.positions), 0)) if poses is None
-                                           else self.kernel_targets(poses),
-                                           *self.gather, *self.row_kinds, self.task_rows, self.angular)
-        if self.fast:  # the loop rows compiled, the task rows beside them
-            residual, loops = closure_kernels.systems(states.positions, states.rotations, states.jacobians,
-                                                      np.zeros((len(states.positions), 0)), *self.gather,
-                                                      *self.row_kinds, _NO_ROWS, _NO_ANGLES)
-        else:
-            residual, loops = self.loop_terms(states)
+                                           else self.kernel_targets(poses), *self.gather, *self.row_kinds,
+                                           *self.task_kinds)
+        residual, loops = self.loop_terms(states)
         values, task = self.task_terms(states)
         matrix = np.concatenate([loops, task], axis=1)
         if poses is None:

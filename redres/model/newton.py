@@ -2,10 +2,10 @@
 kinematics (loop rows alone), for N configurations at once.
 
 One set of rules (:data:`RULES`) for both code paths: the common case (natively supported joints,
-selected loop rows of any cut type, task rows of the task frame's world Jacobian, a square
-system) runs in one compiled pass, :func:`~redres.model.closure_kernels.newton`, without
-returning to Python between iterations; every other case (joints that Pinocchio evaluates,
-other task coordinates, least-squares systems) runs the same iteration in numpy here.
+selected loop rows of any cut type, any task coordinates, a square system) runs in one compiled
+pass, :func:`~redres.model.closure_kernels.newton`, without returning to Python between
+iterations; every other case (joints that Pinocchio evaluates, least-squares systems, the rows
+not yet selected) runs the same iteration in numpy here.
 """
 
 from __future__ import annotations
@@ -63,13 +63,11 @@ def solve(data: KinematicsData, q: np.ndarray, free: np.ndarray, poses: np.ndarr
     q = np.array(q, dtype=float)
     equations, tree = data.equations, data.tree
     task_rows = 0 if poses is None else len(equations.task.names)
-    if (equations.fast and (poses is None or equations.compiled_task) and tree.vectorized
-            and equations.loop_count + task_rows == len(free)):
+    if equations.fast and tree.vectorized and equations.loop_count + task_rows == len(free):
         targets = np.zeros((len(q), 0)) if poses is None else equations.kernel_targets(poses)
         return closure_kernels.newton(
             np.ascontiguousarray(q), targets, free, *tree.configuration_layout, tree.state_arguments,
-            len(tree.frames) * 6 * equations.nv, *equations.gather, *equations.row_kinds, equations.task_rows,
-            equations.angular,
+            len(tree.frames) * 6 * equations.nv, *equations.gather, *equations.row_kinds, *equations.task_kinds,
             rules.tolerance, rules.accept_step, rules.largest_step, rules.iterations)
     count = len(q)
     active = np.ones(count, dtype=bool)

@@ -12,10 +12,11 @@ def _numbers(values) -> str:
     return " ".join(repr(float(v)) for v in values)
 
 
-def spatial_loop_urdf(kind: str, seed: int | None = None) -> str:
+def spatial_loop_urdf(kind: str, seed: int | None = None, coordinates: str = "x y", tilted: bool = False) -> str:
     """A spatial loop of two legs: a chain of revolute joints j1-j6 (j1-j7 for a fixed cut) from the
     world and one revolute joint jb, the chain's end cut onto jb's link at their home placement, by
-    a revolute (5 rows) or fixed cut (6 rows); j1 and jb actuated, the task x y of a point on l3."""
+    a revolute (5 rows) or fixed cut (6 rows); j1 and jb actuated, the task ``coordinates`` (two) of
+    a point on l3, measured in the world or (``tilted``) in a turned and shifted reference frame."""
     rng = np.random.default_rng(32 if seed is None else seed)  # the default: a well-conditioned loop of each kind
     count = 6 if kind == "revolute" else 7
     joints, home = [], {}
@@ -46,5 +47,8 @@ def spatial_loop_urdf(kind: str, seed: int | None = None) -> str:
         f'</joint><actuator name="{name}_motor"><mechanicalReduction>1</mechanicalReduction></actuator>'
         '</transmission>' for name in ("j1", "jb"))
     values = "".join(f'<joint name="{name}" value="{value!r}"/>' for name, value in home.items())
-    return (f'<robot name="spatial_{kind}_loop"><link name="world"/>{body}{cut}{transmissions}'
-            f'<redres><task frame="effector" coordinates="x y"/><home>{values}</home></redres></robot>')
+    reference = ('<link name="reference"/><joint name="reference_joint" type="fixed"><parent link="world"/>'
+                 '<child link="reference"/><origin xyz="0.1 -0.2 0.05" rpy="0.5 -0.4 0.3"/></joint>') if tilted else ""
+    where = ' reference="reference"' if tilted else ""
+    return (f'<robot name="spatial_{kind}_loop"><link name="world"/>{body}{reference}{cut}{transmissions}'
+            f'<redres><task frame="effector" coordinates="{coordinates}"{where}/><home>{values}</home></redres></robot>')
