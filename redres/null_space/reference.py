@@ -6,7 +6,8 @@ The self-motion term is integrated by the two-step Adams-Bashforth method on kno
 task term is the minimum-norm Newton onto the next knot's pose (its first step is
 :math:`J^+ \Delta x`, the task error fed back, so the path is held at every knot to
 :data:`~redres.null_space.kinematics.TASK_TOLERANCE`). Between knots the configurations are
-interpolated linearly and projected onto their poses the same way, all samples at once.
+interpolated by the cubic spline through the knots and projected onto their poses the same
+way, all samples at once.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from ..costs.cost import Cost
 from ..exceptions import NotWithinLimits, RedresError
@@ -42,9 +44,10 @@ class NullSpaceReference:
     knots: int
 
 
-def null_space_reference(robot: RobotModel, cost: Cost, task: Task,
+def null_space_reference(robot: RobotModel, cost: Cost | None, task: Task,
                          q_start: np.ndarray | None = None) -> NullSpaceReference:
-    """Integrate eq. 2 along ``task`` from ``q_start`` (default: home) moved onto its first pose.
+    """Integrate eq. 2 along ``task`` from ``q_start`` (default: home) moved onto its first pose
+    (``cost`` None: eq. 1 alone, the path of least joint motion, with no self-motion).
 
     Raises:
         PoseUnreachable: A pose out of reach or at a singularity (naming the time and why).
@@ -66,21 +69,24 @@ def null_space_reference(robot: RobotModel, cost: Cost, task: Task,
                                         poses[k:k + 1], times[k:k + 1])
         at_knots[i] = q[0]
         previous, motion = motion, _self_motion(robot, cost, q, jacobian, times[k])
-    samples = np.arange(task.stages + 1)
-    segment = np.clip(np.searchsorted(knots, samples, side="right") - 1, 0, len(knots) - 2)
-    fraction = ((samples - knots[segment]) / (knots[segment + 1] - knots[segment]))[:, None]
-    guess = robot.integrate(at_knots[segment], fraction * robot.difference(at_knots[segment], at_knots[segment + 1]))
+    # between knots: the cubic spline through them (one coordinate per joint: check_arm), projected
+    guess = at_knots if len(knots) == len(times) else CubicSpline(times[knots], at_knots, axis=0)(times)
     path, jacobian = project_onto_task(robot, guess, poses, times)
+    if cost is None:
+        return NullSpaceReference(path, np.zeros((len(path), robot.model.nv)), np.zeros(len(path)), len(knots))
     motion, values = projected_gradient(robot, cost, path, jacobian)
     return NullSpaceReference(path, motion, values, len(knots))
 
 
-def _self_motion(robot: RobotModel, cost: Cost, q: np.ndarray, jacobian: np.ndarray, time: float) -> np.ndarray:
-    """(I - J^+ J) grad H at one configuration q (1, nq) with its J (1, m, nv), shape (1, nv).
+def _self_motion(robot: RobotModel, cost: Cost | None, q: np.ndarray, jacobian: np.ndarray,
+                 time: float) -> np.ndarray:
+    """(I - J^+ J) grad H at one configuration q (1, nq) with its J (1, m, nv), shape (1, nv) (no cost: 0).
 
     Raises:
         RedresError: H is -inf there.
     """
+    if cost is None:
+        return np.zeros((1, robot.model.nv))
     motion, value = projected_gradient(robot, cost, q, jacobian)
     if not np.isfinite(value[0]) or not np.all(np.isfinite(motion)):
         raise RedresError(f"t = {time:.4f} s: the cost is not finite along the null-space reference "

@@ -1,8 +1,9 @@
 r"""Smoothing of the self-motion of a serial arm under every joint's limits.
 
 The joint trajectory is ``q_k = b_k + N_k w_k`` around a base path b on the task (first the
-reference), N_k the orthonormal null-space basis of J(b_k) (continuous along the path), w_k
-the self-motion coordinates; q_0 = b_0 is the start. The arm rests before and after the
+task's motion of least joint velocity, eq. 1, which rests where the task rests), N_k the
+orthonormal null-space basis of J(b_k) (continuous along the path), w_k the self-motion
+coordinates; q_0 = b_0 is the start. The arm rests before and after the
 motion (``q_{-2} = q_{-1} = q_0``, ``q_{n+1} = q_{n+2} = q_n``), and the joints'
 velocities, accelerations and jerks are the first, second and third differences of that
 sequence over dt, dt^2, dt^3. The QP in w (banded: :mod:`~redres.null_space.row_qp`)::
@@ -149,12 +150,14 @@ def self_motion_qp(base: np.ndarray, bases: np.ndarray, reference: np.ndarray, d
     return qp, where
 
 
-def smooth_self_motion(robot: RobotModel, reference: np.ndarray, poses: np.ndarray, times: np.ndarray,
-                       cr: float, ca: float, limits: JointLimits) -> SmoothedSelfMotion:
+def smooth_self_motion(robot: RobotModel, reference: np.ndarray, start: np.ndarray, poses: np.ndarray,
+                       times: np.ndarray, cr: float, ca: float, limits: JointLimits) -> SmoothedSelfMotion:
     """Smooth the reference's self-motion under ``limits`` (see the module).
 
     Args:
         reference: The reference configurations (n+1, nq) on the task's ``poses`` (n+1, m).
+        start: The first base (n+1, nq) on the poses: a path that holds the limits (the task's
+            motion of least joint velocity), so that the first QP is feasible.
         times: The samples' times [s], evenly spaced.
         cr, ca: Tracking and acceleration weights.
 
@@ -165,7 +168,7 @@ def smooth_self_motion(robot: RobotModel, reference: np.ndarray, poses: np.ndarr
         QPSubproblemFailed: The QP's Newton matrix fails.
     """
     dt = float(times[1] - times[0])
-    base, jacobian = reference.copy(), task_jacobian(robot, reference)[1]
+    base, jacobian = start.copy(), task_jacobian(robot, start)[1]
     iterations, step, cost, qps = 0, np.inf, 0.0, 0
     while qps < ITERATIONS:
         qps += 1
