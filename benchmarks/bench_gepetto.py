@@ -2,7 +2,8 @@
 and idle freedoms), which plan, and the time of each.
 
 Each robot of their ``ROBOTS`` table whose files exist is loaded from its folder with the task
-frame and coordinates of :data:`ROBOTS` (their files name none), then planned along a 1 s task
+frame and coordinates of :data:`ROBOTS` (their files name none), and each biped also with its
+other leg's motors frozen (``fixed_joints``), then planned along a 1 s task
 written from its home pose: +1 cm along each task length and +0.05 rad about each task angle,
 every 10 ms. A robot that stops prints redres's one-line error instead.
 
@@ -23,7 +24,11 @@ import numpy as np
 import redres
 from redres.exceptions import RedresError
 
-ROBOTS = [  # their name, their folder, the task frame and coordinates given on the command line
+DIGIT_LEFT = "motor_hip_x_left motor_hip_z_left motor_hip_y_left motor_knee_left motor_shin1_left motor_shin2_left"
+BATTOBOT_LEFT = "hipz_left hipy_left hipx_left motor_knee_left motor_ankle1_left motor_ankle2_left"
+
+ROBOTS = [  # their name, their folder, the task frame and coordinates given on the command line, and
+    # for the bipeds the other leg's motors, frozen (--fixed-joints) so that one foot is planned
     ("5bar", "5bar_linkage", "effector", "y z"),
     ("5bar3d", "5bar_linkage_iso3d", "effector", "x z"),
     ("5bar6d", "5bar_linkage_iso6d", "effector", "x z"),
@@ -33,8 +38,11 @@ ROBOTS = [  # their name, their folder, the task frame and coordinates given on 
     ("talos_leg", "talos_like", "foot", "x y z rx ry rz"),
     ("wl16_leg", "wl16_like", "foot", "x y z rx ry rz"),
     ("digit_2legs", "digit_like_2legs", "foot", "x y z rx ry rz"),
+    ("digit_2legs", "digit_like_2legs", "foot", "x y z rx ry rz", DIGIT_LEFT),
     ("digit_2legs_6D", "digit_like_2legs_6D", "foot", "x y z rx ry rz"),
+    ("digit_2legs_6D", "digit_like_2legs_6D", "foot", "x y z rx ry rz", DIGIT_LEFT),
     ("battobot", "battobot_6d", "foot_left", "x y z rx ry rz"),
+    ("battobot", "battobot_6d", "foot_left", "x y z rx ry rz", BATTOBOT_LEFT),  # their foot_left rides on *_right
     ("disney_leg", "disney_like", "foot", "x y z rx ry rz"),
     ("disney_2legs", "disney_robot", "left_foot", "x y z rx ry rz"),
     ("kangaroo_leg", "kangaroo_like", "foot", "x y z rx ry rz"),
@@ -55,20 +63,23 @@ def task_file(robot: redres.RobotModel, folder: Path) -> Path:
 
 
 def survey(robots: Path) -> None:
-    print("| robot | task | mobility: actuators + idle | load [s] | plan [s] | result |")
-    print("|---|---|---|---|---|---|")
+    print("| robot | task | fixed joints | mobility: actuators + idle | load [s] | plan [s] | result |")
+    print("|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as scratch:
-        for name, folder, frame, coordinates in ROBOTS:
+        for name, folder, frame, coordinates, *frozen in ROBOTS:
+            fixed = frozen[0].split() if frozen else None
+            name = f"{name} | {frame}: {coordinates} | {'other leg' if fixed else ''}"
             if not (robots / folder).is_dir():
-                print(f"| {name} | | | | | no folder {folder} |")
+                print(f"| {name} | | | | no folder {folder} |")
                 continue
             start = time.perf_counter()
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")  # e.g. a joint_name that names no joint: said in the result
-                    robot = redres.load(robots / folder, task_frame=frame, task_coordinates=coordinates.split())
+                    robot = redres.load(robots / folder, task_frame=frame, task_coordinates=coordinates.split(),
+                                        fixed_joints=fixed)
             except RedresError as error:
-                print(f"| {name} | {frame}: {coordinates} | | {time.perf_counter() - start:.2f} | | {error} |")
+                print(f"| {name} | | {time.perf_counter() - start:.2f} | | {error} |")
                 continue
             loaded = time.perf_counter() - start
             mobility = f"{robot.mobility.actuators} + {robot.mobility.idle}"
@@ -76,9 +87,9 @@ def survey(robots: Path) -> None:
             try:
                 plan = redres.plan(robot, task_file(robot, Path(scratch)))
             except RedresError as error:
-                print(f"| {name} | {frame}: {coordinates} | {mobility} | {loaded:.2f} | | {error} |")
+                print(f"| {name} | {mobility} | {loaded:.2f} | | {error} |")
                 continue
-            print(f"| {name} | {frame}: {coordinates} | {mobility} | {loaded:.2f} | {time.perf_counter() - start:.2f} "
+            print(f"| {name} | {mobility} | {loaded:.2f} | {time.perf_counter() - start:.2f} "
                   f"| planned: {len(plan.t)} samples, loop residual {plan.meta['loop_residual']:.1e}, "
                   f"min 1/cond(A) {plan.type2.min():.3g} |")
 

@@ -49,8 +49,9 @@ def _load(args: argparse.Namespace):
     from .model import load
 
     coordinates = args.task_coordinates.replace(",", " ").split() if args.task_coordinates else None
+    fixed = args.fixed_joints.replace(",", " ").split() if args.fixed_joints else None
     return load(args.robot, trust_xacro=args.trust_xacro, task_frame=args.task_frame, task_coordinates=coordinates,
-                **({"variant": args.variant} if args.variant else {}))
+                fixed_joints=fixed, **({"variant": args.variant} if args.variant else {}))
 
 
 def _check_robot(args: argparse.Namespace) -> None:
@@ -302,6 +303,8 @@ def _add_robot_arguments(command: argparse.ArgumentParser, variants: str) -> Non
                          help="expand a xacro file that is not bundled (it runs Python: see docs/security.md)")
     command.add_argument("--task-frame", help="task frame, where the description names none")
     command.add_argument("--task-coordinates", help="its task coordinates, e.g. 'x y rz'")
+    command.add_argument("--fixed-joints", help="joints to freeze at 0 and no longer actuate, as robot.yaml's FIXED "
+                                                "(e.g. one leg of a biped)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -16,7 +16,7 @@ from scipy.optimize import minimize
 
 import redres
 from redres import cli
-from redres.exceptions import DescriptionError
+from redres.exceptions import DescriptionError, MobilityMismatch
 from redres.planning.plan_file import Plan
 from redres.plots import plot_plan
 
@@ -241,3 +241,41 @@ def test_a_revolute_cut_with_opposite_axes_is_the_same_hinge(tmp_path):
     pose = reference.pose(reference.q_home) + 0.01
     np.testing.assert_allclose(flipped.actuated(flipped.inverse_kinematics(pose)),
                                reference.actuated(reference.inverse_kinematics(pose)), atol=1e-9)
+
+
+def two_five_bars(folder: Path) -> Path:
+    """A "biped" of two five-bars on one base, in Gepetto's format: ours, and a copy (names _b)
+    whose motors' zero is our mounted home's shape; 4 motors, one effector task: redundancy 2."""
+    import re
+
+    folder.mkdir()
+    urdf = (FOLDER / "robot.urdf").read_text()
+    body = urdf[urdf.index("<robot"):].split(">", 1)[1].rsplit("</robot>", 1)[0]
+    copy = re.sub(r'(name|link)="(?!base")([a-z_0-9]+)"', r'\1="\2_b"', body.replace('<link name="base"/>', ""))
+    copy = copy.replace('rpy="0 0 3.141592653589793"/>\n    <parent link="base"/>\n    <child link="proximal1_b"/>',
+                        'rpy="0 0 1.5956"/>\n    <parent link="base"/>\n    <child link="proximal1_b"/>')
+    old = '<origin xyz="0.1 0 0" rpy="0 0 0"/>\n    <parent link="base"/>\n    <child link="proximal2_b"/>'
+    assert old in copy and "1.5956" in copy
+    copy = copy.replace(old, old.replace('rpy="0 0 0"', 'rpy="0 0 1.546"'))
+    (folder / "robot.urdf").write_text(urdf.replace("</robot>", copy + "</robot>"))
+    (folder / "robot.yaml").write_text("closed_loop: [['cut1', 'cut2'], ['cut1_b', 'cut2_b']]\ntype: ['6D', '6D']\n"
+                                       "name_mot: ['mot1', 'mot2', 'mot1_b', 'mot2_b']\n")
+    return folder
+
+
+def test_fixed_joints_freeze_one_leg_to_plan_the_other(tmp_path, capsys, planned):
+    """A biped's second leg is a redundancy of its own (and Gepetto's motors have no position
+    limits to plan it with); --fixed-joints freezes it at its motors' zero, as robot.yaml's FIXED:
+    the first leg then plans its foot as the five-bar alone does (1e-9)."""
+    folder = two_five_bars(tmp_path / "biped")
+    with pytest.raises(MobilityMismatch, match=r"degree of redundancy is 2 \(4 actuators, 2 task coordinates"):
+        load(folder)
+    robot = redres.load(folder, task_frame="effector", task_coordinates=["x", "y"], fixed_joints=["mot1_b", "mot2_b"])
+    assert robot.actuated_names == ["mot1", "mot2"] and robot.mobility.idle == 2
+    assert "mot1_b" not in robot.joint_names and "elbow1_b" in robot.joint_names
+    np.testing.assert_allclose(redres.plan(robot, TASK).actuated, planned.actuated, atol=1e-9)
+    arguments = ["inspect", str(folder), "--task-frame", "effector", "--task-coordinates", "x y"]
+    assert cli.main(arguments + ["--fixed-joints", "mot1_b mot2_b"]) == 0
+    assert "2 actuators, redundancy 0, 2 idle freedoms" in capsys.readouterr().out
+    assert cli.main(arguments + ["--fixed-joints", "mot9"]) == 2
+    assert "--fixed-joints: joint 'mot9' does not exist in the URDF" in capsys.readouterr().err

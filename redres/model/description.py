@@ -457,7 +457,8 @@ def _read_urdf_text(path: Path) -> str:
 
 
 def read_description(path: Path, trust_xacro: bool = False, task_frame: str | None = None,
-                     task_coordinates: list[str] | None = None, **xacro_args: str) -> RobotDescription:
+                     task_coordinates: list[str] | None = None, fixed_joints: list[str] | None = None,
+                     **xacro_args: str) -> RobotDescription:
     """Read a URDF or xacro file, and its Gepetto sidecar ``robot.yaml`` if present.
 
     A plain URDF is parsed as XML only (no entity expansion, no network, nothing run). A xacro
@@ -467,6 +468,8 @@ def read_description(path: Path, trust_xacro: bool = False, task_frame: str | No
         path: The URDF or xacro file.
         trust_xacro: Expand a xacro file (which runs its Python expressions).
         task_frame, task_coordinates: The task, where the files name none (or to replace theirs).
+        fixed_joints: Joints to freeze at 0 and no longer actuate, as a ``robot.yaml``'s FIXED
+            (e.g. one leg of a biped, to plan the other's foot).
         **xacro_args: Xacro arguments.
 
     Raises:
@@ -492,6 +495,10 @@ def read_description(path: Path, trust_xacro: bool = False, task_frame: str | No
         from .gepetto_sidecar import read_gepetto_sidecar  # here: that module imports this one
 
         read_gepetto_sidecar(sidecar, description)
+    if fixed_joints:
+        from .gepetto_sidecar import freeze_joints
+
+        freeze_joints(description, [str(j) for j in fixed_joints], str(path), element="--fixed-joints")
     if task_frame is not None or task_coordinates is not None:
         if task_frame is None or not task_coordinates:
             raise DescriptionError("a task frame and its task coordinates are given together "

@@ -25,15 +25,23 @@ def _names_list(data: dict, key: str, source: str) -> list[str]:
     return value
 
 
-def _make_fixed(description: RobotDescription, joints: list[str], source: str) -> None:
-    """Turn ``joints`` of the URDF into fixed joints (Gepetto's FIXED: frozen at 0)."""
+def freeze_joints(description: RobotDescription, joints: list[str], source: str, element: str = "joint_name") -> None:
+    """Turn ``joints`` of the URDF into fixed joints (Gepetto's FIXED: frozen at 0): no longer
+    actuated, no home value.
+
+    Raises:
+        DescriptionError: A joint is not in the URDF (naming ``element``, where it was asked for).
+    """
     root = etree.fromstring(description.urdf.encode())
     for name in joints:
-        element = next((e for e in root.findall("joint") if e.get("name") == name), None)
-        if element is None:
-            raise DescriptionError(f"joint {name!r} does not exist in the URDF", file=source, element="joint_name")
-        element.set("type", "fixed")
+        found = next((e for e in root.findall("joint") if e.get("name") == name), None)
+        if found is None:
+            raise DescriptionError(f"joint {name!r} does not exist in the URDF", file=source, element=element)
+        found.set("type", "fixed")
     description.urdf = etree.tostring(root, encoding="unicode")
+    description.actuators = [a for a in description.actuators if a.joint not in joints]
+    for name in joints:
+        description.home.pop(name, None)
 
 
 def read_gepetto_sidecar(path: Path, description: RobotDescription) -> None:
@@ -93,11 +101,11 @@ def read_gepetto_sidecar(path: Path, description: RobotDescription) -> None:
     if len(present) < len(joints):  # Gepetto's loader passes over them: said, not silent
         missing = [j for j in joints if j not in description.joints]
         warnings.warn(f"{source}: joint_name {missing} name no joint of the URDF: not substituted", stacklevel=2)
-    _make_fixed(description, [j for j, k in present if k == "FIXED"], source)
-    description.substitutions.update({j: k for j, k in present if k != "FIXED"})
     if "name_mot" in data:  # the actuators, as Gepetto's loader reads them: the URDF's <transmission>s are not
         description.actuators = [ActuatorSpec(joint=joint, name=f"{joint}_actuator")
                                  for joint in _names_list(data, "name_mot", source)]
+    freeze_joints(description, [j for j, k in present if k == "FIXED"], source)
+    description.substitutions.update({j: k for j, k in present if k != "FIXED"})
     if "task_frame" in data:
         if not isinstance(data["task_frame"], str):
             raise DescriptionError(f"expected a frame name, found {data['task_frame']!r:.60}", file=source,

@@ -65,13 +65,16 @@ def resolve(name_or_path: str | os.PathLike) -> Path:
 
 
 def load(name_or_path: str | os.PathLike, trust_xacro: bool = False, task_frame: str | None = None,
-         task_coordinates: list[str] | None = None, **xacro_args: str) -> RobotModel:
+         task_coordinates: list[str] | None = None, fixed_joints: list[str] | None = None,
+         **xacro_args: str) -> RobotModel:
     """Load a closed-chain robot.
 
     Args:
         name_or_path: A bundled robot name (``"3prrr"``) or a URDF/xacro file (or its folder).
         trust_xacro: Expand a xacro file that is not bundled: this runs its Python (docs/security.md).
         task_frame, task_coordinates: The task where the description names none (e.g. Gepetto's robots).
+        fixed_joints: Joints to freeze at 0 and no longer actuate (as Gepetto's FIXED), e.g. one
+            leg of a biped to plan the other foot.
         **xacro_args: Xacro arguments, e.g. ``variant="3PRRR"``; a variant is matched to the
             declared ones regardless of case, and the default is passed when none is given
             (so ``RobotModel.variant`` names the variant used).
@@ -95,4 +98,4 @@ def load(name_or_path: str | os.PathLike, trust_xacro: bool = False, task_frame:
         xacro_args["variant"] = variant
     trusted = trust_xacro or robots_directory().resolve() in path.resolve().parents
     return RobotModel(read_description(path, trust_xacro=trusted, task_frame=task_frame,
-                                       task_coordinates=task_coordinates, **xacro_args))
+                                       task_coordinates=task_coordinates, fixed_joints=fixed_joints, **xacro_args))
