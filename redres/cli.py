@@ -248,12 +248,16 @@ def _command_plan(args: argparse.Namespace) -> None:
 
 
 def _command_compare(args: argparse.Namespace) -> None:
+    from .model.arm_sidecar import ARM_SIDECAR
     from .model.loading import resolve
 
-    resolve(args.robot)
+    description = resolve(args.robot)
     _check_input_file("--task", args.task)
     _check_input_file("--config", args.config)
     _check_output_folder("--out", args.out)
+    if description.name == ARM_SIDECAR:  # a serial arm: its parametrisations and no self-motion, a table
+        _compare_arm(args)
+        return
     _check_plotting("compare")
     from .planning.compare import compare_variants
     from .plots import plot_comparison
@@ -263,6 +267,16 @@ def _command_compare(args: argparse.Namespace) -> None:
     print("\n".join(comparison.table()))
     for path in plot_comparison(comparison, Path(args.out)):
         print(f"  wrote {path}")
+
+
+def _compare_arm(args: argparse.Namespace) -> None:
+    """``redres compare`` of a serial arm: the table on the terminal and in ``compare.txt``."""
+    from .planning.compare import compare_arm, write_table
+
+    keep_freed_memory()
+    lines = compare_arm(args.robot, task_file=args.task, config_file=args.config).table()
+    print("\n".join(lines))
+    print(f"  wrote {write_table(lines, Path(args.out))}")
 
 
 def _variants_help() -> str:

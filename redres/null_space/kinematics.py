@@ -128,11 +128,11 @@ def project_onto_task(robot: RobotModel, q: np.ndarray, poses: np.ndarray,
         values, jacobian = task_jacobian(robot, q[active])
         error[active], jacobians[active] = measure.error(values, poses[active]), jacobian
         settled = np.abs(error[active]).max(1) <= TASK_TOLERANCE
-        singular = _singular(robot, jacobian)
-        if singular.any():
-            _refuse_singular(robot, jacobian, singular, times[active])
         active, jacobian = active[~settled], jacobian[~settled]
         if not len(active):
+            singular = _singular(robot, jacobians)
+            if singular.any():
+                _refuse_singular(robot, jacobians, singular, times)
             return q, jacobians
         gram = jacobian @ np.swapaxes(jacobian, 1, 2)
         step = -(np.swapaxes(jacobian, 1, 2) @ np.linalg.solve(gram, error[active][:, :, None]))[:, :, 0]

@@ -51,9 +51,11 @@ class RowQP:
     target: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
-    band_map: scipy.sparse.csr_matrix = field(init=False, repr=False)
+    band_map: scipy.sparse.csr_matrix | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
+        if self.band_map is not None:
+            return
         rows, taps = self.cols.shape
         first, second = np.meshgrid(np.arange(taps), np.arange(taps), indexing="ij")
         a, b = self.cols[:, first.ravel()], self.cols[:, second.ravel()]  # (R, T*T)
@@ -76,6 +78,7 @@ class RowQP:
 
     def band(self, d: np.ndarray) -> np.ndarray:
         """C^T diag(d) C in LAPACK's lower banded storage, shape (bandwidth + 1, nx)."""
+        assert self.band_map is not None  # built at construction
         return (self.band_map @ d).reshape(self.bandwidth + 1, self.nx)
 
     def cost(self, x: np.ndarray) -> float:
@@ -115,8 +118,10 @@ def solve_row_qp(qp: RowQP, tolerance: float = 1e-9, max_iterations: int = 80) -
     magnitude = np.maximum(np.where(has_l, np.abs(qp.lower - qp.offset), 0.0),
                            np.where(has_u, np.abs(qp.upper - qp.offset), 0.0))
     scale = np.where(has_l | has_u, np.maximum(magnitude, 1e-300), 1.0)
+    assert qp.band_map is not None  # built at construction
     q = RowQP(qp.nx, qp.bandwidth, qp.cols, qp.vals / scale[:, None], qp.offset / scale, qp.weight * scale ** 2,
-              qp.target / scale, np.where(has_l, qp.lower / scale, 0.0), np.where(has_u, qp.upper / scale, 0.0))
+              qp.target / scale, np.where(has_l, qp.lower / scale, 0.0), np.where(has_u, qp.upper / scale, 0.0),
+              scipy.sparse.csr_matrix(qp.band_map.multiply(1.0 / scale[None] ** 2)))
     m_l, m_u = has_l.astype(float), has_u.astype(float)
     count = max(m_l.sum() + m_u.sum(), 1.0)
     x = np.zeros(qp.nx)
