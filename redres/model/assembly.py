@@ -121,7 +121,7 @@ def mount(model: pin.Model, loops: Sequence[LoopConstraint], q0: np.ndarray, ite
     distance = np.linalg.norm(pin.difference(model, q0, q))
     for _ in range(iterations):
         jacobian = loop_terms(model, data, loops, q)[1]
-        offset = pin.difference(model, q0, q)
+        offset = pin.difference(model, q0, q)  # at q0's tangent, taken as q's: exact for 1-DOF joints
         slide = -(offset - np.linalg.pinv(jacobian, rcond=1e-10) @ (jacobian @ offset))
         if np.linalg.norm(slide) < 1e-10:
             break
