@@ -251,6 +251,9 @@ class TaskCoordinates:
             variations: Derivatives of those Jacobians along ``velocity``, (N, D, 6, nv).
         """
         count, directions, nv = velocity.shape
+        if not variations.any() and not np.einsum("nrv,ndv->ndr", jacobians, velocity).any():
+            # the frame stays still along every velocity (a redundant joint of another leg): no variation
+            return np.zeros((count, directions, len(self.names), nv))
         result = np.empty((count, directions, len(self.names), nv))
         index, component = self._rows(POSITION_COORDINATES)
         result[:, :, index] = self._in_reference(variations[:, :, :3])[:, :, component]
