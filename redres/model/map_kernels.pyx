@@ -107,7 +107,7 @@ def newton_steps(const double[:, :, :] matrices, const double[:, :] residuals):
     return result
 
 
-def tangent_maps(const double[:, :, :] systems, const Py_ssize_t[:] unknown_v, const Py_ssize_t[:] redundant_v,
+def tangent_maps(const double[:, :, ::1] systems, const Py_ssize_t[:] unknown_v, const Py_ssize_t[:] redundant_v,
                  Py_ssize_t m):
     r"""S^-1 and :math:`\Phi = dq/d(X, \zeta)` of constraint systems C = [K; T] (N, R, nv), task rows last.
 
@@ -145,7 +145,7 @@ def tangent_maps(const double[:, :, :] systems, const Py_ssize_t[:] unknown_v, c
     return inverses_array, maps_array, regular
 
 
-def redundancy_derivatives(const double[:, :, :] inverses, const double[:, :, :] maps,
+def redundancy_derivatives(const double[:, :, ::1] inverses, const double[:, :, ::1] maps,
                            const double[:, :, :, ::1] loop_variations, const double[:, :, :, ::1] task_variations,
                            const Py_ssize_t[:] unknown_v, const Py_ssize_t[:] other_rows, const Py_ssize_t[:] other_v,
                            const Py_ssize_t[:] others, const Py_ssize_t[:] redundant, Py_ssize_t curved):
