@@ -205,12 +205,18 @@ def test_task_rows_match_the_general_path(task_robot: redres.RobotModel) -> None
     expected_residual, expected_matrix = general.system(states, poses)
     np.testing.assert_allclose(residual, expected_residual, rtol=0, atol=1e-14)
     np.testing.assert_allclose(matrix, expected_matrix, rtol=0, atol=1e-14 * np.abs(expected_matrix).max())
+    velocity = rng.standard_normal((9, 3, robot.model.nv))
+    loops, task = robot.equations.jacobian_variation(robot.data.tree, states, velocity)
+    expected_loops, expected_task = general.jacobian_variation(robot.data.tree, states, velocity)
+    np.testing.assert_allclose(loops, expected_loops, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(task, expected_task, rtol=0, atol=1e-13 * np.abs(expected_task).max())
 
 
 @pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-3, 0.04, 0.06, 1.0, 2.6, 2.9, 3.1, 3.14159])
 def test_rotation_vector_rows_at_any_angle(angle: float) -> None:
     """The compiled rotation-vector rows on synthetic frame states: log3 through its small-angle and
-    near-pi branches and J_log through its series and closed form, against TaskCoordinates.terms."""
+    near-pi branches and J_log (and its derivative) through its series and closed form, against
+    TaskCoordinates.terms and jacobian_variation."""
     import pinocchio as pin
 
     from redres.model import closure_kernels
@@ -235,6 +241,11 @@ def test_rotation_vector_rows_at_any_angle(angle: float) -> None:
     np.testing.assert_allclose(residual, task.error(values, poses), rtol=0, atol=tolerance)
     np.testing.assert_allclose(matrix, expected, rtol=0, atol=tolerance)
     np.testing.assert_allclose(np.linalg.norm(values[:, [4, 0, 2]], axis=1), angle, rtol=0, atol=1e-10)
+    variations, velocity = rng.standard_normal((6, 2, 6, 4)), rng.standard_normal((6, 2, 4))
+    expected = task.jacobian_variation(rotations[:, 0], jacobians[:, 0], variations, velocity)
+    compiled = closure_kernels.task_variation(rotations[:, 0], jacobians[:, 0], variations, velocity,
+                                              *equations.task_kinds)
+    np.testing.assert_allclose(compiled, expected, rtol=0, atol=tolerance * np.abs(expected).max())
 
 
 def test_task_rows_newton_finds_the_same_roots_and_failures(task_robot: redres.RobotModel, monkeypatch) -> None:

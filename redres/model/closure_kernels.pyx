@@ -67,6 +67,22 @@ cdef double _series_c(double angle) noexcept nogil:
     return 1.0 / a2 - 1.0 / tan(0.5 * angle) / (2.0 * angle)
 
 
+cdef double _series_dc(double angle) noexcept nogil:
+    """c'(phi)/phi of :func:`_series_c`, by its series below 0.05 rad (as
+    :func:`redres.model.task_coordinates._c_and_derivative`)."""
+    cdef double a2 = angle * angle, half
+    if angle < 0.05:
+        return 1.0 / 360.0 + a2 / 7560.0 + a2 * a2 / 201600.0
+    half = sin(0.5 * angle)
+    return (-2.0 / (a2 * angle) + 1.0 / tan(0.5 * angle) / (2.0 * a2) + 1.0 / (4.0 * angle * half * half)) / angle
+
+
+cdef void _skew_into(double out[3][3], const double* v) noexcept nogil:
+    out[0][0], out[0][1], out[0][2] = 0.0, -v[2], v[1]
+    out[1][0], out[1][1], out[1][2] = v[2], 0.0, -v[0]
+    out[2][0], out[2][1], out[2][2] = -v[1], v[0], 0.0
+
+
 cdef void _log3(const double relative[3][3], double* theta) noexcept nogil:
     """theta = log3(relative) [rad], |theta| < pi, by the formulas of
     :func:`redres.model.task_coordinates.log3` (the axis from the symmetric part near pi)."""
@@ -123,9 +139,7 @@ cdef void _fill_task(const double[:] position, const double[:, :] rotation, cons
                               + reference[2, a] * rotation[2, b])
     if spatial:
         _log3(relative, theta)
-        skew[0][0], skew[0][1], skew[0][2] = 0.0, -theta[2], theta[1]
-        skew[1][0], skew[1][1], skew[1][2] = theta[2], 0.0, -theta[0]
-        skew[2][0], skew[2][1], skew[2][2] = -theta[1], theta[0], 0.0
+        _skew_into(skew, theta)
         coefficient = _series_c(sqrt(theta[0] * theta[0] + theta[1] * theta[1] + theta[2] * theta[2]))
         for a in range(3):  # I + K / 2 + c K^2
             for b in range(3):
@@ -212,6 +226,95 @@ cdef void _fill_system(const double[:, :] positions, const double[:, :, :] rotat
     if task_kind.shape[0]:
         _fill_task(positions[0], rotations[0], jacobian[0], pose, task_kind, task_component, reference, columns,
                    residual[loops:], matrix[loops:])
+
+
+def task_variation(const double[:, :, :] rotations, const double[:, :, :] jacobians,
+                   const double[:, :, :, :] variations, const double[:, :, :] velocity,
+                   const Py_ssize_t[:] task_kind, const Py_ssize_t[:] task_component, const double[:, :] reference):
+    """Derivatives of the task rows' Jacobian along velocities, for positions in a reference frame
+    (kind 0) and rotation-vector components (kind 2), as
+    :meth:`~redres.model.task_coordinates.TaskCoordinates.jacobian_variation`:
+    d(J_log R^T J_w) = J_log'(d theta) R^T J_w + J_log (-[w_l]x R^T J_w + R^T dJ_w), w_l = R^T J_w v,
+    d theta = J_log w_l.
+
+    Args:
+        rotations, jacobians: The task frame's orientations (N, 3, 3) and LWA Jacobians (N, 6, nv).
+        variations: Those Jacobians' derivatives along ``velocity`` (N, D, 6, nv).
+        velocity: (N, D, nv).
+        task_kind, task_component, reference: As for :func:`systems` (kinds 0 and 2 only).
+
+    Returns:
+        Shape (N, D, m, nv).
+    """
+    cdef Py_ssize_t count = velocity.shape[0], directions = velocity.shape[1], nv = velocity.shape[2]
+    cdef Py_ssize_t tasks = task_kind.shape[0], n, d, t, k, a, b, m, c
+    result = np.empty((count, directions, tasks, nv))
+    cdef double[:, :, :, ::1] out = result
+    cdef double[:, ::1] local = np.empty((3, nv)), d_local = np.empty((3, nv))
+    cdef double relative[3][3]
+    cdef double skew[3][3]
+    cdef double jlog[3][3]
+    cdef double d_skew[3][3]
+    cdef double d_jlog[3][3]
+    cdef double square[3][3]
+    cdef double theta[3]
+    cdef double omega[3]
+    cdef double d_theta[3]
+    cdef double coefficient, derivative, along, value
+    with nogil:
+        for n in range(count):
+            for a in range(3):
+                for b in range(3):
+                    relative[a][b] = (reference[0, a] * rotations[n, 0, b] + reference[1, a] * rotations[n, 1, b]
+                                      + reference[2, a] * rotations[n, 2, b])
+            _log3(relative, theta)
+            _skew_into(skew, theta)
+            along = sqrt(theta[0] * theta[0] + theta[1] * theta[1] + theta[2] * theta[2])
+            coefficient, derivative = _series_c(along), _series_dc(along)
+            for a in range(3):
+                for b in range(3):
+                    square[a][b] = skew[a][0] * skew[0][b] + skew[a][1] * skew[1][b] + skew[a][2] * skew[2][b]
+                    jlog[a][b] = (1.0 if a == b else 0.0) + 0.5 * skew[a][b] + coefficient * square[a][b]
+            for m in range(3):  # R^T J_w
+                for c in range(nv):
+                    local[m, c] = (rotations[n, 0, m] * jacobians[n, 3, c] + rotations[n, 1, m] * jacobians[n, 4, c]
+                                   + rotations[n, 2, m] * jacobians[n, 5, c])
+            for d in range(directions):
+                for m in range(3):
+                    omega[m] = 0.0
+                    for c in range(nv):
+                        omega[m] += local[m, c] * velocity[n, d, c]
+                for m in range(3):
+                    d_theta[m] = jlog[m][0] * omega[0] + jlog[m][1] * omega[1] + jlog[m][2] * omega[2]
+                _skew_into(d_skew, d_theta)
+                along = theta[0] * d_theta[0] + theta[1] * d_theta[1] + theta[2] * d_theta[2]
+                for a in range(3):  # J_log' = [dt]x / 2 + (c'/phi) (theta . dt) K^2 + c ([dt]x K + K [dt]x)
+                    for b in range(3):
+                        value = 0.0
+                        for m in range(3):
+                            value += d_skew[a][m] * skew[m][b] + skew[a][m] * d_skew[m][b]
+                        d_jlog[a][b] = 0.5 * d_skew[a][b] + derivative * along * square[a][b] + coefficient * value
+                for c in range(nv):  # -[w_l]x R^T J_w + R^T dJ_w
+                    for m in range(3):
+                        d_local[m, c] = (-(omega[(m + 1) % 3] * local[(m + 2) % 3, c]
+                                           - omega[(m + 2) % 3] * local[(m + 1) % 3, c])
+                                         + rotations[n, 0, m] * variations[n, d, 3, c]
+                                         + rotations[n, 1, m] * variations[n, d, 4, c]
+                                         + rotations[n, 2, m] * variations[n, d, 5, c])
+                for t in range(tasks):
+                    k = task_component[t]
+                    if task_kind[t] == 0:
+                        for c in range(nv):
+                            out[n, d, t, c] = (reference[0, k] * variations[n, d, 0, c]
+                                               + reference[1, k] * variations[n, d, 1, c]
+                                               + reference[2, k] * variations[n, d, 2, c])
+                    else:
+                        for c in range(nv):
+                            value = 0.0
+                            for m in range(3):
+                                value += d_jlog[k][m] * local[m, c] + jlog[k][m] * d_local[m, c]
+                            out[n, d, t, c] = value
+    return result
 
 
 def systems(const double[:, :, :] positions, const double[:, :, :, :] rotations, const double[:, :, :, :] jacobians,
