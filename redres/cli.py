@@ -207,6 +207,9 @@ def _summary(plan) -> str:
                                                                  else ""))
         lines.append(f"  max |a| {np.abs(plan.zeta_acc).max():.4g}, max |jerk| {np.abs(plan.jerk).max():.4g}, "
                      f"max |v| {np.abs(plan.zeta_vel).max():.4g} (SI)")
+    else:
+        lines.append("  no redundancy: the plan is the inverse kinematics along the task (no gradient projection, "
+                     "no smoothing)")
     worst = int(np.argmin(plan.type2))
     crossings = int(np.sum(np.diff(np.sign(plan.det_a)) != 0))
     lines.append(f"  worst inverse condition of A {plan.type2[worst]:.4g} at t = {plan.t[worst]:.3f} s; "

@@ -150,6 +150,7 @@ def test_command_line_plans_a_gepetto_folder(tmp_path, capsys):
     captured = capsys.readouterr()
     assert status == 0, captured.err
     assert "warning" not in captured.err and out.is_file()
+    assert "no redundancy: the plan is the inverse kinematics along the task" in captured.out
     assert cli.main(["inspect", str(FOLDER), "--task-frame", "effector", "--task-coordinates", "x y"]) == 0
     text = capsys.readouterr().out
     assert "redundancy 0, 1 idle freedoms" in text and "resolved by holding closing1" in text
