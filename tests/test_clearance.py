@@ -166,6 +166,29 @@ def test_the_xarm_self_pairs_follow_its_srdf():
     assert len(cost.geometry.collisionPairs) == 11 and np.all(cost.distances(robot.q_home) > 0)
 
 
+def test_xarm_distances_are_certified_by_their_separating_planes():
+    """On the xArm 7's large hulls (1800-4000 vertices), at random configurations: each pair's distance
+    lies between the lower bound of the slab normal to its witness points' direction (every vertex,
+    computed here) and their own gap, which agree within 1e-10 m."""
+    robot = redres.load("xarm7")
+    cost = COSTS.get("self_clearance")(robot)
+    generator, checked = np.random.default_rng(2), 0
+    for _ in range(3):
+        q = robot.q_home + generator.uniform(-0.8, 0.8, robot.model.nq)
+        pin.updateGeometryPlacements(cost.model, cost.data, cost.geometry, cost.geometry_data, q)
+        for k, distance, first, second in cost._pairs_within(np.inf):
+            pair = cost.geometry.collisionPairs[k]
+            if distance <= 0:
+                continue
+            unit = (second - first) / np.linalg.norm(second - first)
+            lower = ((_world_vertices(cost, pair.second) @ unit).min()
+                     - (_world_vertices(cost, pair.first) @ unit).max())
+            assert lower - 1e-15 <= distance == pytest.approx(np.linalg.norm(second - first), abs=1e-15)
+            assert distance - lower < 1e-10
+            checked += 1
+    assert checked >= 20
+
+
 def test_without_an_srdf_adjacent_links_are_left_out(tmp_path):
     """A copy of the Panda's URDF with no SRDF beside it: pairs of parent and child bodies go."""
     (tmp_path / "panda.urdf").write_text(PANDA_URDF.read_text())
