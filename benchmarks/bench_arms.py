@@ -1,4 +1,5 @@
-"""The Panda's reach task by redres's plan and by two outside yardsticks, side by side.
+"""The Panda's reach task by redres's plan (both redundancy parametrisations: (a) the joint
+panda_joint3 as zeta, (b) the null-space form of eq. 2) and by two outside yardsticks, side by side.
 
 Yardsticks: (1) a plain resolved-rate controller with a null-space gradient,
 q' = J+ (x'_d + K e) + (I - J+ J) k grad H, H the same joint-limit criterion as redres's
@@ -9,7 +10,8 @@ write it. Every method is measured on the same arm model, read apart from redres
 of example-robot-data, gripper locked): path error by Pinocchio's forward kinematics (max
 position [m] and orientation [rad]), joint-limit margin (smallest distance of any joint to
 its limits along the path [rad]), smallest Yoshikawa manipulability sqrt(det(J J^T)) of the
-hand's 6x7 world-aligned Jacobian, and time (best of --repeats; redres's plan from a loaded
+hand's 6x7 world-aligned Jacobian, the largest joint speed, acceleration and jerk (finite
+differences of the samples over dt, dt^2, dt^3, any joint), and time (best of --repeats; redres's plan from a loaded
 robot, the Numba kernels compiled by a first run).
 
 Run: python benchmarks/bench_arms.py [--repeats N]. Prints a table; asserts nothing.
@@ -21,12 +23,14 @@ import argparse
 import importlib.metadata
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 import redres
+from redres.planning.pipeline import default_config
 from redres.tasks import Task, load_task
 
 URDF = "panda_description/urdf/panda.urdf"
@@ -99,8 +103,9 @@ def pink_path(model: pin.Model, q_home: np.ndarray, targets: list[pin.SE3], dt: 
     return np.array(path)
 
 
-def figures(model: pin.Model, path: np.ndarray, targets: list[pin.SE3]) -> tuple[float, float, float, float]:
-    """(max position error [m], max orientation error [rad], joint-limit margin [rad], min manipulability)."""
+def figures(model: pin.Model, path: np.ndarray, targets: list[pin.SE3], dt: float) -> tuple[float, ...]:
+    """(max position error [m], max orientation error [rad], joint-limit margin [rad], min manipulability,
+    max joint speed [rad/s], acceleration [rad/s^2], jerk [rad/s^3])."""
     data, frame = model.createData(), model.getFrameId(FRAME)
     position, orientation, manipulability = 0.0, 0.0, np.inf
     for q, target in zip(path, targets):
@@ -111,7 +116,8 @@ def figures(model: pin.Model, path: np.ndarray, targets: list[pin.SE3]) -> tuple
         orientation = max(orientation, float(np.linalg.norm(pin.log3(reached.rotation.T @ target.rotation))))
         manipulability = min(manipulability, float(np.sqrt(np.linalg.det(jacobian @ jacobian.T))))
     margin = float(np.minimum(path - model.lowerPositionLimit, model.upperPositionLimit - path).min())
-    return position, orientation, margin, manipulability
+    rates = [float(np.abs(np.diff(path, order, axis=0)).max() / dt ** order) for order in (1, 2, 3)]
+    return (position, orientation, margin, manipulability, *rates)
 
 
 def best_time(run: Callable[[], np.ndarray], repeats: int) -> tuple[np.ndarray, float]:
@@ -136,12 +142,14 @@ def main() -> None:
     targets = desired_placements(model, q_home, task)
     columns = [robot.actuated_names.index(name) for name in ARM_JOINTS]
 
-    def redres_path() -> np.ndarray:
-        return redres.plan(robot).q[:, robot.actuated_q][:, columns]
+    def redres_path(parametrisation: str) -> np.ndarray:
+        config = replace(default_config(robot), parametrisation=parametrisation)
+        return redres.plan(robot, config=config).q[:, robot.actuated_q][:, columns]
 
-    redres_path()  # compiles the kernels
+    redres_path("joints")  # a first run: caches warmed
     methods: dict[str, Callable[[], np.ndarray]] = {
-        "redres plan": redres_path,
+        "redres (a) joints": lambda: redres_path("joints"),
+        "redres (b) null space": lambda: redres_path("null_space"),
         "resolved rate + null space": lambda: resolved_rate(model, q_home, targets, task.dt)}
     try:
         import pink  # noqa: F401
@@ -151,12 +159,13 @@ def main() -> None:
     print(f"Panda reach task: {len(task.time)} samples, dt = {task.dt * 1e3:g} ms, {task.time[-1]:g} s; "
           f"times best of {args.repeats}")
     print(f"{'method':<28} {'pos. err [m]':>12} {'rot. err [rad]':>14} {'limit margin [rad]':>18} "
-          f"{'min manip.':>10} {'time [ms]':>9}")
+          f"{'min manip.':>10} {'max |v|':>8} {'max |a|':>8} {'max |jerk|':>10} {'time [ms]':>9}")
     for name, run in methods.items():
         path, seconds = best_time(run, args.repeats)
-        position, orientation, margin, manipulability = figures(model, path, targets)
+        position, orientation, margin, manipulability, speed, acceleration, jerk = figures(model, path, targets,
+                                                                                            task.dt)
         print(f"{name:<28} {position:>12.2e} {orientation:>14.2e} {margin:>18.4f} {manipulability:>10.4f} "
-              f"{seconds * 1e3:>9.0f}")
+              f"{speed:>8.3f} {acceleration:>8.3f} {jerk:>10.4g} {seconds * 1e3:>9.0f}")
 
 
 if __name__ == "__main__":

@@ -120,14 +120,14 @@ def test_the_self_motion_qp_is_proxsuites_whole_horizon_optimum():
     config = _null_space_config(robot)
     task = _short_task()
     cost = build_cost(robot, config.costs)
-    reference = null_space_reference(robot, cost, task).q
+    both = null_space_reference(robot, cost, task)
+    reference, base = both.q, both.least_motion  # the first base: the task's least joint motion (eq. 1)
     model, _ = _pinocchio_arm("panda")
     index = [model.joints[model.getJointId(joint)].idx_q for joint in robot.actuated_names]
     lower, upper, velocity = (model.lowerPositionLimit[index], model.upperPositionLimit[index],
                               model.velocityLimit[index])
     acceleration, jerk, cr, ca = 0.5, 6.0, 2000.0, 0.1
     limits = JointLimits(lower, upper, velocity, np.full(7, acceleration), np.full(7, jerk))
-    base = null_space_reference(robot, None, task).q  # the first base: the task's least joint motion (eq. 1)
     # the first QP: redres's banded interior point against proxsuite's dense QP
     expected, slack = _dense_qp_by_proxsuite(base, _null_bases_by_pinocchio("panda", robot, base), reference,
                                              task.dt, cr, ca, lower, upper, velocity, acceleration, jerk)

@@ -49,11 +49,10 @@ def plan_null_space(robot: RobotModel, task: Task, config: PlanningConfig) -> Pl
     start = time.perf_counter()
     cost = build_cost(robot, config.costs, config.cost_options)
     reference = null_space_reference(robot, cost, task)
-    least_motion = null_space_reference(robot, None, task, reference.q[0])
     timing["gradient_projection"] = time.perf_counter() - start
     start = time.perf_counter()
-    smoothed = smooth_self_motion(robot, reference.q, least_motion.q, task.poses, task.time, float(np.max(weights.cr)),
-                                  float(np.max(weights.ca)), limits)
+    smoothed = smooth_self_motion(robot, reference.q, reference.least_motion, task.poses, task.time,
+                                  float(np.max(weights.cr)), float(np.max(weights.ca)), limits)
     timing["smoothing"] = time.perf_counter() - start
     path = smoothed.q
     values = task_jacobian(robot, path)[0]

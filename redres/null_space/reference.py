@@ -29,25 +29,27 @@ KNOT_STEP = 0.02
 
 @dataclass(frozen=True)
 class NullSpaceReference:
-    """The reference of the null-space form.
+    """The reference of the null-space form, and the task's path of least joint motion beside it.
 
     Attributes:
-        q: Configurations at every sample, shape (n+1, nq), on the task's poses.
+        q: eq. 2's configurations at every sample, shape (n+1, nq), on the task's poses.
         self_motion: (I - J^+ J) grad H at every sample [rad/s], shape (n+1, nv).
         cost: H at every sample (n+1,).
+        least_motion: eq. 1's configurations (no self-motion) from the same start, (n+1, nq).
         knots: Number of knots integrated.
     """
 
     q: np.ndarray
     self_motion: np.ndarray
     cost: np.ndarray
+    least_motion: np.ndarray
     knots: int
 
 
-def null_space_reference(robot: RobotModel, cost: Cost | None, task: Task,
+def null_space_reference(robot: RobotModel, cost: Cost, task: Task,
                          q_start: np.ndarray | None = None) -> NullSpaceReference:
-    """Integrate eq. 2 along ``task`` from ``q_start`` (default: home) moved onto its first pose
-    (``cost`` None: eq. 1 alone, the path of least joint motion, with no self-motion).
+    """Integrate eq. 2 along ``task`` from ``q_start`` (default: home) moved onto its first pose,
+    and eq. 1 alone (q' = J^+ x', no self-motion) beside it, both at once.
 
     Raises:
         PoseUnreachable: A pose out of reach or at a singularity (naming the time and why).
@@ -58,40 +60,39 @@ def null_space_reference(robot: RobotModel, cost: Cost | None, task: Task,
     start = robot.q_home if q_start is None else np.asarray(q_start, dtype=float)
     q, jacobian = project_onto_task(robot, start[None], poses[:1], times[:1])
     _check_start(robot, q[0])
+    q, jacobian = np.repeat(q, 2, axis=0), np.repeat(jacobian, 2, axis=0)  # eq. 2's path, eq. 1's path
     every = max(1, int(round(KNOT_STEP / task.dt)))
     knots = np.unique(np.concatenate([np.arange(0, task.stages, every), [task.stages]]))
-    at_knots = np.empty((len(knots), q.shape[1]))
-    at_knots[0] = q[0]
+    at_knots = np.empty((len(knots),) + q.shape)
+    at_knots[0] = q
     motion = previous = _self_motion(robot, cost, q, jacobian, times[0])
     for i in range(1, len(knots)):  # Adams-Bashforth 2 on the self-motion, Newton onto the pose
         k, h = knots[i], times[knots[i]] - times[knots[i - 1]]
         q, jacobian = project_onto_task(robot, robot.integrate(q, h * (1.5 * motion - 0.5 * previous)),
-                                        poses[k:k + 1], times[k:k + 1])
-        at_knots[i] = q[0]
+                                        poses[[k, k]], times[[k, k]])
+        at_knots[i] = q
         previous, motion = motion, _self_motion(robot, cost, q, jacobian, times[k])
     # between knots: the cubic spline through them (one coordinate per joint: check_arm), projected
     guess = at_knots if len(knots) == len(times) else CubicSpline(times[knots], at_knots, axis=0)(times)
-    path, jacobian = project_onto_task(robot, guess, poses, times)
-    if cost is None:
-        return NullSpaceReference(path, np.zeros((len(path), robot.model.nv)), np.zeros(len(path)), len(knots))
-    motion, values = projected_gradient(robot, cost, path, jacobian)
-    return NullSpaceReference(path, motion, values, len(knots))
+    count = len(times)
+    path, jacobian = project_onto_task(robot, np.concatenate([guess[:, 0], guess[:, 1]]), np.tile(poses, (2, 1)),
+                                       np.tile(times, 2))
+    motion, values = projected_gradient(robot, cost, path[:count], jacobian[:count])
+    return NullSpaceReference(path[:count], motion, values, path[count:], len(knots))
 
 
-def _self_motion(robot: RobotModel, cost: Cost | None, q: np.ndarray, jacobian: np.ndarray,
-                 time: float) -> np.ndarray:
-    """(I - J^+ J) grad H at one configuration q (1, nq) with its J (1, m, nv), shape (1, nv) (no cost: 0).
+def _self_motion(robot: RobotModel, cost: Cost, q: np.ndarray, jacobian: np.ndarray, time: float) -> np.ndarray:
+    """The self-motions of the two paths at configurations q (2, nq) with their J (2, m, nv),
+    shape (2, nv): (I - J^+ J) grad H for eq. 2's (the first), none for eq. 1's.
 
     Raises:
         RedresError: H is -inf there.
     """
-    if cost is None:
-        return np.zeros((1, robot.model.nv))
-    motion, value = projected_gradient(robot, cost, q, jacobian)
+    motion, value = projected_gradient(robot, cost, q[:1], jacobian[:1])
     if not np.isfinite(value[0]) or not np.all(np.isfinite(motion)):
         raise RedresError(f"t = {time:.4f} s: the cost is not finite along the null-space reference "
                           f"(H = {value[0]:.3g}): an inadmissible configuration")
-    return motion
+    return np.vstack([motion, np.zeros_like(motion)])
 
 
 def _check_start(robot: RobotModel, q: np.ndarray) -> None:

@@ -148,7 +148,7 @@ def solve_row_qp(qp: RowQP, tolerance: float = 1e-9, max_iterations: int = 80) -
         d = two_c + m_l * z_l / s_l + m_u * z_u / s_u
         factor = _factor(q.band(d), iteration)
 
-        direction = _Newton(q, factor, d, r_d, r_l, r_u, s_l, s_u, z_l, z_u, m_l, m_u).direction
+        direction = _Newton(q, factor, r_d, r_l, r_u, s_l, s_u, z_l, z_u, m_l, m_u).direction
         _, ds_l, ds_u, dz_l, dz_u = direction(-s_l * z_l, -s_u * z_u)
         alpha = _longest((s_l, s_u, z_l, z_u), (ds_l, ds_u, dz_l, dz_u))
         mu_affine = (((s_l + alpha * ds_l) * (z_l + alpha * dz_l) * m_l).sum()
@@ -172,7 +172,6 @@ class _Newton:
 
     qp: RowQP
     factor: np.ndarray
-    d: np.ndarray
     r_d: np.ndarray
     r_l: np.ndarray
     r_u: np.ndarray
@@ -189,9 +188,6 @@ class _Newton:
         rhs = -self.r_d + q.adjoint(m_l * (c_l - self.z_l * self.r_l) / self.s_l
                                     - m_u * (c_u - self.z_u * self.r_u) / self.s_u)
         dx = scipy.linalg.cho_solve_banded((self.factor, True), rhs)
-        for _ in range(2):  # iterative refinement against the matrix C^T diag(d) C, by rows
-            dx += scipy.linalg.cho_solve_banded((self.factor, True),
-                                                rhs - q.adjoint(self.d * (q.values(dx) - q.offset)))
         c_dx = q.values(dx) - q.offset
         ds_l, ds_u = m_l * (c_dx + self.r_l), m_u * (self.r_u - c_dx)
         return (dx, ds_l, ds_u, m_l * (c_l - self.z_l * ds_l) / self.s_l,
