@@ -3,6 +3,7 @@ signs of a block that holds several legs coupled through a platform."""
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -158,3 +159,15 @@ def test_legs_that_are_blocks_of_their_own_get_no_point_block(name, variant):
     assert len(robot.home_mode) == len(robot.mode_blocks)
     if name == "3prrr":
         assert [block.joints for block in robot.mode_blocks] == [(f"theta_{i}", f"beta_{i}") for i in (1, 2, 3)]
+
+
+def test_each_legs_sign_is_its_elbow_side(delta):
+    """At random poses and every choice of elbows (closed form), each leg's point-block sign is its
+    home sign exactly when that leg's elbow is outside, as at home, whatever the other legs do."""
+    rng = np.random.default_rng(5)
+    legs = {block.cut: k for k, block in enumerate(delta.mode_blocks) if block.cut}
+    for pose in np.array([0.0, 0.0, -0.42]) + rng.uniform(-1, 1, (4, 3)) * np.array([0.06, 0.06, 0.03]):
+        for elbows in itertools.product((-1, 1), repeat=3):
+            mode = delta.working_mode(_delta_configuration(delta, pose, elbows))
+            for cut, k in legs.items():
+                assert (mode[k] == delta.home_mode[k]) == (elbows[int(cut[-1]) - 1] == -1)
