@@ -1,8 +1,8 @@
 """Work of the planning pipeline as counts, which do not move with the machine's speed.
 
-Run: python benchmarks/bench_counts.py [--variants 3PRRR ...]. On the bundled pick-and-place
-of each variant, plans once (after a warm-up plan) and prints: evaluations of H by the
-gradient projection (inverse kinematics, J, dJ/dzeta and H in one batched call each) with the
+Run: python benchmarks/bench_counts.py [--variants 3PRRR ...]. On the default task of each
+variant (the 3PRRR's pick-and-place, the hexapod's turn), plans once (after a warm-up plan)
+and prints: evaluations of H by the gradient projection (inverse kinematics, J, dJ/dzeta and H in one batched call each) with the
 configurations they covered, its finite-difference Hessian refreshes, the inverse kinematics'
 batched Newton solves of the whole plan with their configurations, the batched
 forward-kinematics calls outside them (the compiled Newton pass evaluates its frames itself)
@@ -26,7 +26,9 @@ from redres.model import newton
 from redres.model.tree_kinematics import TreeKinematics
 from redres.planning import plan
 
-VARIANTS = ("3RRR", "PRRR+2RRR", "2PRRR+RRR", "3PRRR")
+VARIANTS = {"3RRR": "3prrr", "PRRR+2RRR": "3prrr", "2PRRR+RRR": "3prrr", "3PRRR": "3prrr",
+            "6-UPS": "hexapod", "6-PUPS": "hexapod"}
+"""Variant -> bundled robot (each on its default task)."""
 
 
 def _counted(owner, name: str, counts: Counter, size, key: str | None = None) -> None:
@@ -46,7 +48,7 @@ def _counted(owner, name: str, counts: Counter, size, key: str | None = None) ->
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--variants", nargs="*", default=list(VARIANTS))
+    parser.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS))
     args = parser.parse_args()
     keep_freed_memory()
     flow = importlib.import_module("redres.redundancy.flow").Flow
@@ -62,7 +64,7 @@ def main() -> None:
           f"{'FK configs':>11} {'variations':>11} {'var. configs':>13} {'knots':>6} {'smoothing it.':>14} "
           f"{'page faults':>12}")
     for variant in args.variants:
-        robot = redres.load("3prrr", variant=variant)
+        robot = redres.load(VARIANTS[variant], variant=variant)
         plan(robot)  # warm-up: caches, first-use allocations
         counts.clear()
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt

@@ -90,6 +90,9 @@ def main() -> None:
               f"{median[3]:>16.1f} {median[4]:>11.1f} {best:>11.1f}  "
               f"{smoothing.get('method')} / {smoothing.get('iterations')}")
 
+    for spatial in ("6-UPS", "6-PUPS"):
+        if {spatial, "3PRRR"} <= set(totals):
+            print(f"{spatial} / 3PRRR (median totals): {totals[spatial] / totals['3PRRR']:.1f}")
     if {"Delta", "Delta-float"} <= set(totals):
         print(f"Delta-float / Delta (median totals): {totals['Delta-float'] / totals['Delta']:.2f}")
 
