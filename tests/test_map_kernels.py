@@ -13,11 +13,17 @@ from redres.model import differential, map_kernels
 from bundled import load_variant
 
 
-def test_tangent_maps_solve_their_defining_equations() -> None:
+@pytest.mark.parametrize("sparse", [False, True])
+def test_tangent_maps_solve_their_defining_equations(sparse: bool) -> None:
+    """Dense systems, and systems whose redundant columns have zeros (a carriage in its own leg's
+    loop rows only), which the kernel's product skips."""
     rng = np.random.default_rng(5)
     count, rows, nv, m = 7, 6, 8, 2
     unknown_v, redundant_v = np.array([0, 2, 3, 4, 6, 7]), np.array([1, 5])
     systems = rng.standard_normal((count, rows, nv))
+    if sparse:
+        systems[:, [0, 2, 3, 5], 1] = 0.0
+        systems[:, 1:, 5] = 0.0
     inverses, maps, regular = map_kernels.tangent_maps(systems, unknown_v, redundant_v, m)
     assert regular
     np.testing.assert_allclose(inverses, np.linalg.inv(systems[:, :, unknown_v]), rtol=1e-10, atol=1e-12)

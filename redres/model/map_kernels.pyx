@@ -38,14 +38,14 @@ cdef bint solve_in_place(double[:, ::1] work, double[:, ::1] right) noexcept nog
                 right[j, c] = right[pivot, c]
                 right[pivot, c] = swap
         scale = 1.0 / work[j, j]
-        for c in range(n):
+        for c in range(j, n):  # the pivot row's columns before j are eliminated: exact zeros
             work[j, c] *= scale
         for c in range(columns):
             right[j, c] *= scale
         for i in range(n):
             factor = work[i, j]
             if i != j and factor != 0.0:
-                for c in range(n):
+                for c in range(j, n):
                     work[i, c] -= factor * work[j, c]
                 for c in range(columns):
                     right[i, c] -= factor * right[j, c]
@@ -118,8 +118,10 @@ def tangent_maps(const double[:, :, ::1] systems, const Py_ssize_t[:] unknown_v,
         S^-1 (N, R, R), :math:`\Phi` (N, nv, m + Nr), and False if some S is singular.
     """
     cdef Py_ssize_t count = systems.shape[0], rows = systems.shape[1], nv = systems.shape[2]
-    cdef Py_ssize_t nr = redundant_v.shape[0], k, r, c, j
+    cdef Py_ssize_t nr = redundant_v.shape[0], k, r, c, j, entries
+    cdef double value
     inverses_array, maps_array = np.empty((count, rows, rows)), np.zeros((count, nv, m + nr))
+    cdef Py_ssize_t[::1] nonzero = np.empty(rows, dtype=np.intp)
     cdef double[:, :, ::1] inverses = inverses_array, maps = maps_array
     cdef double[:, ::1] unknown = np.empty((rows, rows)), work = np.empty((rows, rows))
     cdef double[:, ::1] right = np.zeros((rows, m + nr)), product = np.empty((rows, m + nr))
@@ -136,7 +138,17 @@ def tangent_maps(const double[:, :, ::1] systems, const Py_ssize_t[:] unknown_v,
             if not _invert(unknown, inverses[k], work):
                 regular = False
                 break
-            multiply(inverses[k], right, 1.0, product)
+            for c in range(m + nr):  # product = S^-1 right from right's nonzero rows (a carriage's column: its leg's)
+                entries = 0
+                for r in range(rows):
+                    if right[r, c] != 0.0:
+                        nonzero[entries] = r
+                        entries += 1
+                for r in range(rows):
+                    value = 0.0
+                    for j in range(entries):
+                        value += inverses[k, r, nonzero[j]] * right[nonzero[j], c]
+                    product[r, c] = value
             for r in range(rows):
                 for c in range(m + nr):
                     maps[k, unknown_v[r], c] = product[r, c]
