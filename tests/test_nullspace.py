@@ -16,12 +16,14 @@ import pytest
 from test_arms import _pinocchio_arm, _poses_by_pinocchio
 
 import redres
+from redres.cli import main
 from redres.costs import build_cost
-from redres.exceptions import NotWithinLimits, PoseUnreachable
+from redres.exceptions import ConfigError, NotWithinLimits, PoseUnreachable
 from redres.null_space.kinematics import null_bases
 from redres.null_space.reference import null_space_reference
 from redres.null_space.row_qp import solve_row_qp
 from redres.null_space.smoothing import JointLimits, self_motion_qp, smooth_self_motion
+from redres.planning import load_config
 from redres.planning.pipeline import default_config, default_task
 from redres.tasks import Task, quintic_segments
 
@@ -220,3 +222,21 @@ def test_a_limit_no_self_motion_can_hold_is_refused_naming_the_joint_and_the_tim
     config = replace(_null_space_config(robot), limits={"acceleration": 2.0, "jerk": 3.0})
     with pytest.raises(NotWithinLimits, match=r"t = \d\.\d+ s: no self-motion holds panda_joint\d's jerk limit 3"):
         redres.plan(robot, config=config)
+
+
+# ---------------------------------------------------------------- selecting the form
+def test_the_form_is_chosen_by_the_config_or_the_command_line(tmp_path, capsys):
+    config = tmp_path / "plan.toml"
+    config.write_text('[redundancy]\nparametrisation = "null space"\n')
+    with pytest.raises(ConfigError, match=r"plan.toml: \[redundancy\] parametrisation: expected one of joints, "
+                                          r"null_space, found 'null space'"):
+        load_config(config)
+    config.write_text('[limits]\njerk = 50.0\nacceleration = 2.0\n[redundancy]\nparametrisation = "null_space"\n')
+    assert load_config(config).parametrisation == "null_space"
+    with pytest.raises(ConfigError, match="'null_space' is for serial arms.*'3prrr' has 3 loops"):
+        redres.plan(redres.load("3prrr"), config=load_config(config))
+    out = tmp_path / "panda.npz"
+    assert main(["plan", "panda", "--parametrisation", "null_space", "--out", str(out)]) == 0
+    assert "reference by eq. 2 (null space)" in capsys.readouterr().out
+    plan = redres.Plan.load(out)
+    assert plan.meta["parametrisation"] == "null_space" and plan.meta["limits"]["jerk"] == [50.0] * 7

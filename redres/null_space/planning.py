@@ -13,6 +13,7 @@ import numpy as np
 
 from .. import __version__
 from ..costs import build_cost
+from ..exceptions import ConfigError
 from ..model.robot_model import RobotModel
 from ..planning.config import PlanningConfig
 from ..planning.plan_file import Plan, array_units, configuration_columns
@@ -44,6 +45,10 @@ def plan_null_space(robot: RobotModel, task: Task, config: PlanningConfig) -> Pl
     """
     check_arm(robot)
     weights = Weights(**{**Weights.paper().__dict__, **config.smoothing})
+    for key in ("cr", "ca"):
+        if np.unique(np.asarray(getattr(weights, key), dtype=float)).size != 1:
+            raise ConfigError(f"{config.source or 'config'}: [smoothing] {key}: the null-space form weighs every "
+                              f"joint alike: give one number, found {getattr(weights, key)!r}")
     limits = joint_limits(robot, config)
     timing: dict[str, float] = {}
     start = time.perf_counter()
@@ -52,7 +57,7 @@ def plan_null_space(robot: RobotModel, task: Task, config: PlanningConfig) -> Pl
     timing["gradient_projection"] = time.perf_counter() - start
     start = time.perf_counter()
     smoothed = smooth_self_motion(robot, reference.q, reference.least_motion, task.poses, task.time,
-                                  float(np.max(weights.cr)), float(np.max(weights.ca)), limits)
+                                  float(np.ravel(weights.cr)[0]), float(np.ravel(weights.ca)[0]), limits)
     timing["smoothing"] = time.perf_counter() - start
     path = smoothed.q
     values = task_jacobian(robot, path)[0]
