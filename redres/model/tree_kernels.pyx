@@ -191,7 +191,7 @@ def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] ax
                        const double[:] column_slide, const Py_ssize_t[:] frame_column,
                        const Py_ssize_t[:] pair_frame, const Py_ssize_t[:] pair_column,
                        const Py_ssize_t[:] source_component, const Py_ssize_t[:] source_pair,
-                       const Py_ssize_t[:] place, Py_ssize_t size):
+                       const Py_ssize_t[:] place, const Py_ssize_t[:] used_pairs, Py_ssize_t size):
     """Time derivatives of LWA Jacobian entries along joint velocities (N, D, nv), shape (N, D, size).
 
     Args:
@@ -204,6 +204,7 @@ def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] ax
         frame_column: The column of each frame's joint (nv for the universe).
         source_component, source_pair, place: Entries to fill: component 0-5, (frame, column) pair
             and place in the flat output of a configuration and velocity.
+        used_pairs: The pairs that ``source_pair`` names, each once.
     """
     cdef Py_ssize_t count = velocity.shape[0], directions = velocity.shape[1], nv = velocity.shape[2]
     cdef Py_ssize_t n, d, a, col, parent, r, e, k, pair, frame, body
@@ -214,6 +215,7 @@ def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] ax
     # angular velocity of each column's body and its linear velocity at the world origin; the last: the universe
     cdef double[:, ::1] omega = np.zeros((nv + 1, 3)), linear = np.zeros((nv + 1, 3))
     cdef double[:, ::1] turning = np.zeros((nv, 3)), origin_velocity = np.zeros((nv, 3))
+    cdef double[:, ::1] pair_linear = np.zeros((pair_frame.shape[0], 3))  # a turning pair's linear rows
     cdef double frame_velocity[3]
     cdef double offset[3]
     cdef double axis[3]
@@ -243,22 +245,30 @@ def jacobian_variation(const double[:, :, :] positions, const double[:, :, :] ax
                     for r in range(3):
                         axis[r] = axes[n, col, r]
                     _cross_into(&turning[col, 0], &omega[column_body[col], 0], axis)
+                for a in range(used_pairs.shape[0]):  # (w' x (p - o) + w x (v_p - v_o) + slide w'), turning pairs
+                    pair = used_pairs[a]
+                    col, frame = pair_column[pair], pair_frame[pair]
+                    if not revolute[col]:
+                        continue
+                    body = frame_column[frame]
+                    for r in range(3):
+                        point[r], axis[r] = positions[n, frame, r], axes[n, col, r]
+                    _cross_into(frame_velocity, &omega[body, 0], point)
+                    for r in range(3):
+                        frame_velocity[r] += linear[body, r] - origin_velocity[col, r]
+                        offset[r] = positions[n, frame, r] - origins[n, col, r]
+                    for k in range(3):
+                        pair_linear[pair, k] = (_cross_component(&turning[col, 0], offset, k)
+                                                + _cross_component(axis, frame_velocity, k)
+                                                + column_slide[col] * turning[col, k])
                 for e in range(place.shape[0]):
                     k, pair = source_component[e], source_pair[e]
-                    col, frame = pair_column[pair], pair_frame[pair]
+                    col = pair_column[pair]
                     if k >= 3:
                         value = turning[col, k - 3] if revolute[col] else 0.0
                     elif not revolute[col]:
                         value = column_slide[col] * turning[col, k]
                     else:
-                        body = frame_column[frame]
-                        for r in range(3):
-                            point[r], axis[r] = positions[n, frame, r], axes[n, col, r]
-                        _cross_into(frame_velocity, &omega[body, 0], point)
-                        for r in range(3):
-                            frame_velocity[r] += linear[body, r] - origin_velocity[col, r]
-                            offset[r] = positions[n, frame, r] - origins[n, col, r]
-                        value = (_cross_component(&turning[col, 0], offset, k)
-                                 + _cross_component(axis, frame_velocity, k) + column_slide[col] * turning[col, k])
+                        value = pair_linear[pair, k]
                     out[n, d, place[e]] = value
     return result

@@ -234,7 +234,7 @@ class TreeKinematics:
         self.model = model
         self.frames = tuple(int(f) for f in frames)
         self._data = model.createData()
-        self._plans: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._plans: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         steps = [_segments(model.joints[i]) for i in range(1, model.njoints)]
         self._vectorized = all(step is not None for step in steps)
         if not self._vectorized:
@@ -425,12 +425,13 @@ class TreeKinematics:
             return self._variation(states, velocity, slots, components)
         return self._variation_pinocchio(states.q, velocity)[:, :, slots, components]
 
-    def _row_plan(self, slots: np.ndarray, components: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _row_plan(self, slots: np.ndarray,
+                  components: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Index arrays for the Jacobian rows (slots, components), cached per request.
 
         Returns:
             For each nonzero output entry: its component, its (frame, supporting column) pair
-            and its place in the flat (R * nv) rows.
+            and its place in the flat (R * nv) rows; then the pairs named, each once.
         """
         key = (slots.tobytes(), components.tobytes())
         if key not in self._plans:
@@ -443,7 +444,7 @@ class TreeKinematics:
                     source_pair.append(int(p))
                     place.append(r * self.model.nv + self._pair_column[p])
             self._plans[key] = (np.array(source_component, dtype=np.int64), np.array(source_pair, dtype=np.int64),
-                                np.array(place, dtype=np.int64))
+                                np.array(place, dtype=np.int64), np.unique(np.array(source_pair, dtype=np.int64)))
         return self._plans[key]
 
     def _evaluate(self, q: np.ndarray) -> FrameStates:
