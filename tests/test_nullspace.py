@@ -8,6 +8,7 @@ limits read from the URDF by Pinocchio.
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -240,3 +241,20 @@ def test_the_form_is_chosen_by_the_config_or_the_command_line(tmp_path, capsys):
     assert "reference by eq. 2 (null space)" in capsys.readouterr().out
     plan = redres.Plan.load(out)
     assert plan.meta["parametrisation"] == "null_space" and plan.meta["limits"]["jerk"] == [50.0] * 7
+
+
+def test_any_arm_toml_arm_plans_in_the_null_space_form_whatever_joint_it_names(tmp_path):
+    """The null-space form does not use the declared redundant joint: an arm.toml naming another
+    one plans the same joint path (it only names the plan's zeta columns)."""
+    bundled = redres.load("xarm7")
+    folder = Path(bundled.description.source).parent
+    sidecar = ((folder / "arm.toml").read_text().replace('redundant = ["joint3"]', 'redundant = ["joint1"]')
+               .replace('default_task = "tasks/reach.toml"', f'default_task = "{folder}/tasks/reach.toml"'))
+    (tmp_path / "my_arm").mkdir()
+    (tmp_path / "my_arm" / "arm.toml").write_text(sidecar)
+    mine = redres.load(tmp_path / "my_arm")
+    assert mine.redundant_names == ["joint1"]
+    config = _null_space_config(bundled)
+    ours, theirs = redres.plan(mine, config=config), redres.plan(bundled, config=config)
+    np.testing.assert_allclose(ours.q, theirs.q, atol=1e-9)
+    np.testing.assert_array_equal(ours.zeta[:, 0], ours.q[:, mine.redundant_q[0]])
