@@ -220,3 +220,10 @@ def test_trusted_xacro_is_expanded(tmp_path):
     reference = redres.load("five_bar")
     np.testing.assert_allclose(robot.actuated(robot.inverse_kinematics(POSE)),
                                reference.actuated(reference.inverse_kinematics(POSE)), atol=1e-9)
+
+
+def test_a_misspelt_substitution_names_the_nearest_joint(tmp_path):
+    """One of their robots spells a joint of its yaml differently in the URDF: the warning says which."""
+    path = gepetto_five_bar(tmp_path / "r", joint_name="elbw1", joint_type="SPHERICAL")
+    with pytest.warns(UserWarning, match=r"'elbw1': did you mean 'elbow1'\?"):
+        redres.load(path)

@@ -10,7 +10,8 @@ import numpy as np
 from lxml import etree
 
 from ..exceptions import DescriptionError
-from ..formats import GEPETTO_JOINT_TYPES, GEPETTO_LOOP_TYPES, ROBOT_YAML_KEYS, first_unknown, unknown_key_message
+from ..formats import (GEPETTO_JOINT_TYPES, GEPETTO_LOOP_TYPES, ROBOT_YAML_KEYS, first_unknown, nearest,
+                       unknown_key_message)
 from ..validate import number
 from .description import ActuatorSpec, CutSide, LoopClosureSpec, RobotDescription, check_actuated_limits
 
@@ -100,7 +101,9 @@ def read_gepetto_sidecar(path: Path, description: RobotDescription) -> None:
     present = [(j, k) for j, k in zip(joints, joint_types) if j in description.joints]
     if len(present) < len(joints):  # Gepetto's loader passes over them: said, not silent
         missing = [j for j in joints if j not in description.joints]
-        warnings.warn(f"{source}: joint_name {missing} name no joint of the URDF: not substituted", stacklevel=2)
+        guesses = {j: nearest(j, description.joints) for j in missing}
+        hints = "".join(f"; {j!r}: did you mean {g!r}?" for j, g in guesses.items() if g)
+        warnings.warn(f"{source}: joint_name {missing} name no joint of the URDF: not substituted{hints}", stacklevel=2)
     if "name_mot" in data:  # the actuators, as Gepetto's loader reads them: the URDF's <transmission>s are not
         description.actuators = [ActuatorSpec(joint=joint, name=f"{joint}_actuator")
                                  for joint in _names_list(data, "name_mot", source)]
