@@ -4,7 +4,8 @@ from Cython.Build import cythonize
 from setuptools import Extension, setup
 
 KERNELS = ["redres.model.map_kernels", "redres.model.tree_kernels", "redres.model.closure_kernels",
-           "redres.smoothing.band_kernels", "redres.costs.cost_kernels"]
+           "redres.smoothing.band_kernels", "redres.costs.cost_kernels",
+           "redres.costs.distance_kernels"]
 
 setup(ext_modules=cythonize([Extension(name, [name.replace(".", "/") + ".pyx"], extra_compile_args=["-O3"])
                              for name in KERNELS]))

@@ -166,14 +166,16 @@ def test_the_xarm_self_pairs_follow_its_srdf():
     assert len(cost.geometry.collisionPairs) == 11 and np.all(cost.distances(robot.q_home) > 0)
 
 
-def test_xarm_distances_are_certified_by_their_separating_planes():
-    """On the xArm 7's large hulls (1800-4000 vertices), at random configurations: each pair's distance
-    lies between the lower bound of the slab normal to its witness points' direction (every vertex,
-    computed here) and their own gap, which agree within 1e-10 m."""
-    robot = redres.load("xarm7")
+@pytest.mark.parametrize("name, count", [("panda", 6), ("xarm7", 3)])
+def test_distances_are_certified_by_their_separating_planes(name, count):
+    """At random configurations, every pair's distance (the compiled kernel's) lies between the lower
+    bound of the slab normal to its witness points' direction (every vertex, computed here) and their
+    own gap, which agree within 1e-12 m: the distance is exact to 1e-12 m. The xArm 7's hulls have
+    1800-4000 vertices, the Panda's 100-150 and boxes."""
+    robot = redres.load(name)
     cost = COSTS.get("self_clearance")(robot)
     generator, checked = np.random.default_rng(2), 0
-    for _ in range(3):
+    for _ in range(count):
         q = robot.q_home + generator.uniform(-0.8, 0.8, robot.model.nq)
         pin.updateGeometryPlacements(cost.model, cost.data, cost.geometry, cost.geometry_data, q)
         for k, distance, first, second in cost._pairs_within(np.inf):
@@ -184,9 +186,36 @@ def test_xarm_distances_are_certified_by_their_separating_planes():
             lower = ((_world_vertices(cost, pair.second) @ unit).min()
                      - (_world_vertices(cost, pair.first) @ unit).max())
             assert lower - 1e-15 <= distance == pytest.approx(np.linalg.norm(second - first), abs=1e-15)
-            assert distance - lower < 1e-10
+            assert distance - lower < 1e-12
             checked += 1
     assert checked >= 20
+
+
+def test_the_xarm_pairs_within_activation_are_all_found_where_coal_puts_them_beyond():
+    """coal's distance on the xArm 7's large hulls can be centimetres over: the pairs the cost counts
+    are those whose certified distance (every vertex against the witness direction, computed here) is
+    under d_a, also where coal puts them beyond d_a (some at these configurations)."""
+    robot = redres.load("xarm7")
+    cost = COSTS.get("self_clearance")(robot)
+    generator, coal_beyond = np.random.default_rng(0), 0
+    for _ in range(30):
+        q = robot.q_home + generator.uniform(-1.2, 1.2, robot.model.nq)
+        pin.updateGeometryPlacements(cost.model, cost.data, cost.geometry, cost.geometry_data, q)
+        within = {k for k, *_ in cost._pairs_within(cost.activation)}
+        certified = set()
+        for k, distance, first, second in cost._pairs_within(np.inf):
+            pair = cost.geometry.collisionPairs[k]
+            unit = (second - first) / np.linalg.norm(second - first)
+            lower = ((_world_vertices(cost, pair.second) @ unit).min()
+                     - (_world_vertices(cost, pair.first) @ unit).max())
+            assert distance - lower < 1e-9 or distance <= 0  # Wolfe's round-off stalls: docs/arms.md
+            if distance < cost.activation:
+                certified.add(k)
+        assert within == certified
+        pin.computeDistances(cost.geometry, cost.geometry_data)
+        coal_beyond += sum(cost.geometry_data.distanceResults[k].min_distance > cost.activation + 1e-4
+                           for k in within)
+    assert coal_beyond >= 1
 
 
 def test_without_an_srdf_adjacent_links_are_left_out(tmp_path):

@@ -32,7 +32,7 @@ import pinocchio as pin
 from ..exceptions import ConfigError
 from ..model.arm_sidecar import robot_data_share
 from ..model.robot_model import RobotModel
-from .convex_distance import polytope_distance, swept_polytope
+from .convex_distance import SweptPolytopes
 from .cost import COSTS, Cost
 from .point import KinematicPoints
 
@@ -41,8 +41,6 @@ KINK_BAND = 1e-7
 """[m]: vertices this close to a pair's support planes are its nearest features (:meth:`PairClearance.kink`)."""
 _FEATURE_SIZE = 1e-6
 """[m]: a support set narrower than this in some direction is flat in it (a point, an edge, a face)."""
-_REFINED_BEYOND = 1e-4
-"""[m]: pairs that coal puts this far beyond the activation distance are not refined (its error is ~1e-6 m)."""
 _SHAPE_KEYS = {"sphere": {"radius"}, "box": {"size"}}
 
 
@@ -131,7 +129,8 @@ class PairClearance(Cost):
         self.activation = activation
         self.geometry = geometry
         self.model, self.data = robot.model, robot.model.createData()
-        self._shapes = [swept_polytope(item.geometry) for item in geometry.geometryObjects]
+        self._polytopes = SweptPolytopes([item.geometry for item in geometry.geometryObjects])
+        self._shapes = self._polytopes.shapes
         self.remove_pairs([])
 
     def remove_pairs(self, indices) -> None:
@@ -140,41 +139,33 @@ class PairClearance(Cost):
         for k in sorted(indices, reverse=True):
             self.geometry.removeCollisionPair(pin.CollisionPair(*pairs[int(k)]))
         self.geometry_data = pin.GeometryData(self.geometry)
-        for request in self.geometry_data.distanceRequests:  # for the shapes whose coal answer is kept
+        kept = np.array([(pair.first, pair.second) for pair in self.geometry.collisionPairs], dtype=np.int_)
+        polytope = np.array([self._shapes[a] is not None and self._shapes[b] is not None for a, b in kept], dtype=bool)
+        self._polytope_indices, self._coal_indices = np.flatnonzero(polytope), np.flatnonzero(~polytope)
+        self._polytope_pairs = np.ascontiguousarray(kept.reshape(-1, 2)[polytope])
+        for request in self.geometry_data.distanceRequests:  # for the shapes that are not swept polytopes
             request.gjk_tolerance = 1e-12
 
     def _pairs_within(self, reach: float) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
         """(k, distance [m], witness points [m], world) of the pairs closer than ``reach`` [m].
 
-        At the placements last updated; coal's distances, refined to round-off where both shapes
-        are swept polytopes and the pair is near the activation distance. A distance <= 0 is a
-        contact (its points are coal's).
+        At the placements last updated; exact to round-off where both shapes are swept polytopes
+        (:class:`.SweptPolytopes`), coal's for the other shapes; at contact (a distance <= 0) coal's
+        minus the penetration depth, or 0 where coal misses the contact (its GJK can, on large hulls).
         """
-        pin.computeDistances(self.geometry, self.geometry_data)
-        found = []
-        for k, result in enumerate(self.geometry_data.distanceResults):
-            coarse = result.min_distance
-            if coarse >= reach + _REFINED_BEYOND:
-                continue
-            pair = self.geometry.collisionPairs[k]
-            first, second = self._shapes[pair.first], self._shapes[pair.second]
-            if first is None or second is None or coarse <= 0.0:
-                distance, a, b = coarse, result.getNearestPoint1(), result.getNearestPoint2()
-            else:
-                distance, a, b = self._refined(pair, first, second, result.normal)
-            if distance < reach:
-                found.append((k, distance, a, b))
-        return found
-
-    def _refined(self, pair: pin.CollisionPair, first: tuple[np.ndarray, float], second: tuple[np.ndarray, float],
-                 normal: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        """The exact distance [m] and witness points of two swept polytopes from coal's ``normal``."""
-        radius_a, radius_b = first[1], second[1]
-        span, a, b = polytope_distance(self._world_vertices(pair.first), self._world_vertices(pair.second), normal)
-        if span <= radius_a + radius_b:
-            return 0.0, a, b
-        direction = (b - a) / span
-        return span - radius_a - radius_b, a + radius_a * direction, b - radius_b * direction
+        distances, firsts, seconds = self._polytopes.distances(self.geometry_data.oMg, self._polytope_pairs, reach)
+        near = np.flatnonzero((distances < reach) & (distances > 0.0))
+        found = {int(self._polytope_indices[n]): (distances[n], firsts[n], seconds[n]) for n in near}
+        for n in np.flatnonzero(distances <= 0.0):  # in contact: coal's penetration depth, if it sees the contact
+            pair = int(self._polytope_indices[n])
+            result = pin.computeDistance(self.geometry, self.geometry_data, pair)
+            found[pair] = ((result.min_distance, result.getNearestPoint1(), result.getNearestPoint2())
+                        if result.min_distance <= 0.0 else (0.0, firsts[n], seconds[n]))
+        for k in self._coal_indices:  # pairs of other shapes: coal's distance
+            result = pin.computeDistance(self.geometry, self.geometry_data, int(k))
+            if result.min_distance < reach:
+                found[int(k)] = (result.min_distance, result.getNearestPoint1(), result.getNearestPoint2())
+        return [(k, float(distance), a, b) for k, (distance, a, b) in sorted(found.items())]
 
     def _world_vertices(self, index: int) -> np.ndarray:
         """The vertices [m] of geometry ``index``'s polytope (not None) in the world, at the placements last updated."""

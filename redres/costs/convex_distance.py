@@ -11,11 +11,13 @@ here by its vertices and its radius, and the distance between two of them,
 
 .. math:: d = \min_{a \in \mathrm{conv} A,\ b \in \mathrm{conv} B} \lVert b - a \rVert - r_A - r_B,
 
-is computed anew from coal's normal n: Wolfe's least-norm point of the Minkowski difference
+is computed from the direction between the shapes' centres: Wolfe's least-norm point of the Minkowski difference
 {b - a} (exact to round-off in finitely many steps), whose points are met through the exact
 support (the furthest vertex over all of them, not a hill climb). It is certified by the
 separating plane of its own direction u, min over {b - a} of u.(b - a) <= d_true <= |b - a|:
-it stops when both bounds meet within :data:`_GAP`.
+it stops when both bounds meet within 1e-13 m, or as soon as the lower bound of some direction
+is over the distance of interest. The iterations run compiled, all the pairs of a configuration in
+one call (:mod:`.distance_kernels`); coal is not called for these pairs.
 """
 
 from __future__ import annotations
@@ -23,14 +25,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-_GAP = 1e-13
-"""[m]: the largest gap left between the certified lower and upper bounds of a distance."""
-
-_ROUND_OFF = 1e-13
-"""Round-off under which Wolfe's algorithm treats a barycentric weight as zero."""
-
-_ITERATIONS = 200
-"""Wolfe's major cycles at most (a few are the rule: coal's normal is a close start)."""
+from .distance_kernels import swept_distances
 
 
 def swept_polytope(geometry: object) -> tuple[np.ndarray, float] | None:
@@ -49,81 +44,29 @@ def swept_polytope(geometry: object) -> tuple[np.ndarray, float] | None:
     return None
 
 
-def _dot(a: list[float], b: list[float]) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+class SweptPolytopes:
+    """The swept polytopes of a list of geometries, packed for :func:`.distance_kernels.swept_distances`.
 
-
-def _affine_minimum(points: list[list[float]]) -> list[float]:
-    """Weights (summing to 1) of the point of least norm on the affine hull of a few ``points`` (3-lists).
-
-    The normal equations of p0 + sum t_i (p_i - p0) by Gauss elimination in plain floats (a
-    corral holds at most four points: numpy's per-call cost would dominate); least squares if
-    the points are affinely dependent.
+    Args:
+        geometries: coal's shapes; those that are not swept polytopes are None in :attr:`shapes`.
     """
-    if len(points) == 1:
-        return [1.0]
-    origin = points[0]
-    edges = [[p[0] - origin[0], p[1] - origin[1], p[2] - origin[2]] for p in points[1:]]
-    n = len(edges)
-    system = [[_dot(a, b) for b in edges] + [-_dot(a, origin)] for a in edges]
-    size = max(system[i][i] for i in range(n))
-    rows = [row[:] for row in system]
-    for column in range(n):
-        pivot = max(range(column, n), key=lambda r: abs(rows[r][column]))
-        if abs(rows[pivot][column]) <= 1e-12 * size:  # affinely dependent: any least-norm point will do
-            matrix = np.array(system)
-            steps = np.linalg.lstsq(matrix[:, :n], matrix[:, n], rcond=None)[0].tolist()
-            return [1.0 - sum(steps)] + steps
-        rows[column], rows[pivot] = rows[pivot], rows[column]
-        for r in range(column + 1, n):
-            factor = rows[r][column] / rows[column][column]
-            rows[r] = [x - factor * y for x, y in zip(rows[r], rows[column])]
-    steps = [0.0] * n
-    for r in range(n - 1, -1, -1):
-        steps[r] = (rows[r][n] - sum(rows[r][c] * steps[c] for c in range(r + 1, n))) / rows[r][r]
-    return [1.0 - sum(steps)] + steps
 
+    def __init__(self, geometries: list[object]):
+        self.shapes = [swept_polytope(geometry) for geometry in geometries]
+        """Per geometry: its vertices (k, 3) [m] in its own frame and its swept radius [m], or None."""
+        packed = [shape if shape is not None else (np.empty((0, 3)), 0.0) for shape in self.shapes]
+        self._vertices = np.ascontiguousarray(np.vstack([vertices for vertices, _ in packed]), dtype=float)
+        self._offsets = np.cumsum([0] + [len(vertices) for vertices, _ in packed]).astype(np.int_)
+        self._radii = np.array([radius for _, radius in packed], dtype=float)
+        self._centers = np.array([vertices.mean(axis=0) if len(vertices) else np.zeros(3) for vertices, _ in packed])
 
-def polytope_distance(first: np.ndarray, second: np.ndarray,
-                      normal: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """The distance [m] between the hulls of two point sets (k, 3), (l, 3) in one frame, and its witness points.
-
-    Wolfe's least-norm point of their Minkowski difference D = {b - a}, its points met through
-    the exact support of D (the vertex of each set furthest along a direction, over all
-    vertices), started from ``normal``, a guess of the direction from the first to the second
-    (coal's). Stops when the separating plane of the current point certifies the distance
-    within :data:`_GAP` (or when no point of D improves it: round-off).
-    """
-    def support(x: list[float]) -> tuple[tuple[int, int], list[float]]:
-        """The point of D least along x, and its vertices' indices."""
-        direction = np.asarray(x)
-        i, j = int(np.argmax(first @ direction)), int(np.argmin(second @ direction))
-        return (i, j), (second[j] - first[i]).tolist()
-
-    key, vertex = support(list(np.asarray(normal, dtype=float)))
-    corral, vertices, weights = [key], [vertex], [1.0]
-    for _ in range(_ITERATIONS):
-        point = [sum(w * v[axis] for w, v in zip(weights, vertices)) for axis in range(3)]
-        squared = _dot(point, point)
-        if squared <= _GAP * _GAP:  # the hulls touch or intersect
-            break
-        key, vertex = support(point)
-        if squared - _dot(vertex, point) <= _GAP * squared ** 0.5 or key in corral:
-            break
-        corral.append(key)
-        vertices.append(vertex)
-        weights.append(0.0)
-        while True:
-            affine = _affine_minimum(vertices)
-            if min(affine) > _ROUND_OFF:
-                weights = affine
-                break
-            step = min(w / (w - a) for w, a in zip(weights, affine) if a <= _ROUND_OFF and w > a)
-            weights = [w + step * (a - w) for w, a in zip(weights, affine)]
-            kept = [n for n, w in enumerate(weights) if w > _ROUND_OFF]
-            total = sum(weights[n] for n in kept)
-            corral, vertices = [corral[n] for n in kept], [vertices[n] for n in kept]
-            weights = [weights[n] / total for n in kept]
-    a = sum(w * first[i] for w, (i, _) in zip(weights, corral))
-    b = sum(w * second[j] for w, (_, j) in zip(weights, corral))
-    return float(np.linalg.norm(b - a)), a, b
+    def distances(self, placements: list[pin.SE3], pairs: np.ndarray,
+                  reach: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The distances [m] (0 at contact, infinity from ``reach`` [m] on) of ``pairs`` (m, 2) of geometries
+        (swept polytopes, placed in the world by ``placements``), and their witness points (m, 3) [m]."""
+        count = len(pairs)
+        distances, firsts, seconds = np.empty(count), np.empty((count, 3)), np.empty((count, 3))
+        swept_distances(self._vertices, self._offsets, self._centers,
+                        np.array([placement.homogeneous for placement in placements]), self._radii, pairs,
+                        reach, distances, firsts, seconds)
+        return distances, firsts, seconds
