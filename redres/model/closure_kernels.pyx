@@ -232,10 +232,11 @@ def task_variation(const double[:, :, :] rotations, const double[:, :, :] jacobi
                    const double[:, :, :, :] variations, const double[:, :, :] velocity,
                    const Py_ssize_t[:] task_kind, const Py_ssize_t[:] task_component, const double[:, :] reference):
     """Derivatives of the task rows' Jacobian along velocities, for positions in a reference frame
-    (kind 0) and rotation-vector components (kind 2), as
+    (kind 0), a planar angle in it (kind 1) and rotation-vector components (kind 2), as
     :meth:`~redres.model.task_coordinates.TaskCoordinates.jacobian_variation`:
     d(J_log R^T J_w) = J_log'(d theta) R^T J_w + J_log (-[w_l]x R^T J_w + R^T dJ_w), w_l = R^T J_w v,
-    d theta = J_log w_l.
+    d theta = J_log w_l; the planar angle's row w_z - s (b w_x + a w_y), s = c2 / (a^2 + b^2), of
+    w = R_F^T J_w and c = (b, a, c2) = R_F^T R e_x, turned by dc = w v x c.
 
     Args:
         rotations, jacobians: The task frame's orientations (N, 3, 3) and LWA Jacobians (N, 6, nv).
@@ -260,7 +261,13 @@ def task_variation(const double[:, :, :] rotations, const double[:, :, :] jacobi
     cdef double theta[3]
     cdef double omega[3]
     cdef double d_theta[3]
-    cdef double coefficient, derivative, along, value
+    cdef double coefficient, derivative, along, value, scale, d_scale, size
+    cdef double spin[3]
+    cdef double d_column[3]
+    cdef double[:, ::1] planar = np.empty((3, nv)), d_planar = np.empty((3, nv))
+    cdef bint has_planar = False
+    for t in range(tasks):
+        has_planar = has_planar or task_kind[t] == 1
     with nogil:
         for n in range(count):
             for a in range(3):
@@ -301,9 +308,32 @@ def task_variation(const double[:, :, :] rotations, const double[:, :, :] jacobi
                                          + rotations[n, 0, m] * variations[n, d, 3, c]
                                          + rotations[n, 1, m] * variations[n, d, 4, c]
                                          + rotations[n, 2, m] * variations[n, d, 5, c])
+                if has_planar:  # R_F^T J_w, R_F^T dJ_w, w_F = R_F^T J_w v and dc = w_F x c
+                    for m in range(3):
+                        spin[m] = 0.0
+                        for c in range(nv):
+                            planar[m, c] = (reference[0, m] * jacobians[n, 3, c] + reference[1, m] * jacobians[n, 4, c]
+                                            + reference[2, m] * jacobians[n, 5, c])
+                            d_planar[m, c] = (reference[0, m] * variations[n, d, 3, c]
+                                              + reference[1, m] * variations[n, d, 4, c]
+                                              + reference[2, m] * variations[n, d, 5, c])
+                            spin[m] += planar[m, c] * velocity[n, d, c]
+                    for m in range(3):
+                        d_column[m] = (spin[(m + 1) % 3] * relative[(m + 2) % 3][0]
+                                       - spin[(m + 2) % 3] * relative[(m + 1) % 3][0])
+                    size = relative[1][0] * relative[1][0] + relative[0][0] * relative[0][0]
+                    scale = relative[2][0] / size
+                    d_scale = (d_column[2] / size - relative[2][0] * 2.0 * (relative[1][0] * d_column[1]
+                                                                           + relative[0][0] * d_column[0]) / (size * size))
                 for t in range(tasks):
                     k = task_component[t]
-                    if task_kind[t] == 0:
+                    if task_kind[t] == 1:
+                        for c in range(nv):
+                            out[n, d, t, c] = (d_planar[2, c] - scale * (relative[0][0] * d_planar[0, c]
+                                                                        + relative[1][0] * d_planar[1, c])
+                                               - d_scale * (relative[0][0] * planar[0, c] + relative[1][0] * planar[1, c])
+                                               - scale * (d_column[0] * planar[0, c] + d_column[1] * planar[1, c]))
+                    elif task_kind[t] == 0:
                         for c in range(nv):
                             out[n, d, t, c] = (reference[0, k] * variations[n, d, 0, c]
                                                + reference[1, k] * variations[n, d, 1, c]

@@ -202,11 +202,9 @@ class ClosureEquations:
             variations = tree.jacobian_variation(states, velocity, self.variation_rows)
             count, tasks = self.loop_count, len(self.task_rows)
             task = variations[:, :, 2 * count:2 * count + tasks]
-            if not self.compiled_task and not np.any(self.task_kinds[0] == 1):  # positions, rotation vectors
+            if not self.compiled_task:
                 task = closure_kernels.task_variation(states.rotations[:, 0], states.jacobians[:, 0], task,
                                                       np.ascontiguousarray(velocity), *self.task_kinds)
-            elif not self.compiled_task:
-                task = self.task.jacobian_variation(states.rotations[:, 0], states.jacobians[:, 0], task, velocity)
             loops = variations[:, :, :count] - variations[:, :, count:2 * count]
             projected = np.flatnonzero(self.row_kinds[0] == 1)
             if len(projected):
