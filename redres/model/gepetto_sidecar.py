@@ -10,8 +10,14 @@ import numpy as np
 from lxml import etree
 
 from ..exceptions import DescriptionError
-from ..formats import (GEPETTO_JOINT_TYPES, GEPETTO_LOOP_TYPES, ROBOT_YAML_KEYS, first_unknown, nearest,
-                       unknown_key_message)
+from ..formats import (
+    GEPETTO_JOINT_TYPES,
+    GEPETTO_LOOP_TYPES,
+    ROBOT_YAML_KEYS,
+    first_unknown,
+    nearest,
+    unknown_key_message,
+)
 from ..validate import number
 from .description import ActuatorSpec, CutSide, LoopClosureSpec, RobotDescription, check_actuated_limits
 
