@@ -282,6 +282,12 @@ def test_self_distances_match_a_qp_on_the_hulls_and_bound_coal_s(panda, self_cle
     assert checked >= 10
 
 
+def _point_jacobian(cost, joint: int, point: np.ndarray) -> np.ndarray:
+    """d(point)/dq (3, nv) of a point [m] fixed to the body of ``joint``, by Pinocchio's joint Jacobian."""
+    jacobian = pin.getJointJacobian(cost.model, cost.data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    return jacobian[:3] - pin.skew(point - cost.data.oMi[joint].translation) @ jacobian[3:]
+
+
 def test_self_distances_are_differentiable_by_their_witness_points(panda, self_clearance, q_fold):
     """Each pair's dd/dq = u^T (J_b(p_b) - J_a(p_a)) against central differences of the distance along
     random directions of q (1e-6 relative), near the folded pose where the hand nears the shoulder.
@@ -300,8 +306,8 @@ def test_self_distances_are_differentiable_by_their_witness_points(panda, self_c
             pair = self_clearance.geometry.collisionPairs[k]
             objects = self_clearance.geometry.geometryObjects
             unit = (second - first) / distance
-            slope = unit @ (self_clearance._point_jacobian(objects[pair.second].parentJoint, second)
-                            - self_clearance._point_jacobian(objects[pair.first].parentJoint, first)) @ direction
+            slope = unit @ (_point_jacobian(self_clearance, objects[pair.second].parentJoint, second)
+                            - _point_jacobian(self_clearance, objects[pair.first].parentJoint, first)) @ direction
             assert slope == pytest.approx(numeric[k], rel=1e-6, abs=1e-7)
             checked += 1
     assert checked > 10

@@ -4,11 +4,12 @@ r"""Clearance: keep the robot's collision geometry away from obstacles fixed in 
 
 over the pairs k (each collision geometry of the robot against each obstacle) whose distance d_k [m] is
 under the activation distance d_a [m] (unitless; 0 where every pair is farther than d_a,
-continuous with its gradient there, -inf at contact). Distances come from Pinocchio's geometry
-model of the description's ``<collision>`` elements, through coal; meshes are replaced by their
-convex hulls, so that each distance is a function of q, differentiable wherever the nearest
-features of a pair are unique (not at two exactly parallel faces). coal's distance is refined
-to round-off where both shapes are polytopes swept by spheres (:mod:`.convex_distance`). The
+continuous with its gradient there, -inf at contact). The shapes are Pinocchio's geometry
+model of the description's ``<collision>`` elements; meshes are replaced by their convex hulls,
+so that each distance is a function of q, differentiable wherever the nearest features of a pair
+are unique (not at two exactly parallel faces). Where both shapes are polytopes swept by spheres
+the distance is exact to round-off (:mod:`.convex_distance`, compiled, every pair at every
+configuration of a call at once); for other shapes it is coal's. The
 gradient is exact: with the witness points p_a, p_b and u = (p_b - p_a) / d,
 :math:`\partial d/\partial q = u^T (J_b(p_b) - J_a(p_a))` (the point Jacobians of the two
 bodies at the witness points), then through dq/dzeta at fixed pose.
@@ -32,6 +33,7 @@ import pinocchio as pin
 from ..exceptions import ConfigError
 from ..model.arm_sidecar import robot_data_share
 from ..model.robot_model import RobotModel
+from ..model.tree_kinematics import FrameStates, TreeKinematics
 from .convex_distance import SweptPolytopes
 from .cost import COSTS, Cost
 from .point import KinematicPoints
@@ -131,6 +133,9 @@ class PairClearance(Cost):
         self.model, self.data = robot.model, robot.model.createData()
         self._polytopes = SweptPolytopes([item.geometry for item in geometry.geometryObjects])
         self._shapes = self._polytopes.shapes
+        frames = sorted({item.parentFrame for item in geometry.geometryObjects})
+        self._kinematics = TreeKinematics(self.model, frames)
+        self._frame_of = np.array([frames.index(item.parentFrame) for item in geometry.geometryObjects])
         self.remove_pairs([])
 
     def remove_pairs(self, indices) -> None:
@@ -153,14 +158,18 @@ class PairClearance(Cost):
         (:class:`.SweptPolytopes`), coal's for the other shapes; at contact (a distance <= 0) coal's
         minus the penetration depth, or 0 where coal misses the contact (its GJK can, on large hulls).
         """
-        distances, firsts, seconds = self._polytopes.distances(self.geometry_data.oMg, self._polytope_pairs, reach)
-        near = np.flatnonzero((distances < reach) & (distances > 0.0))
-        found = {int(self._polytope_indices[n]): (distances[n], firsts[n], seconds[n]) for n in near}
-        for n in np.flatnonzero(distances <= 0.0):  # in contact: coal's penetration depth, if it sees the contact
+        placements = np.array([placement.homogeneous for placement in self.geometry_data.oMg])
+        distances, firsts, seconds = (values[0] for values in self._polytopes.distances(
+            placements[None], self._polytope_pairs, reach))
+        found = {}
+        for n in np.flatnonzero(distances < reach):
             pair = int(self._polytope_indices[n])
-            result = pin.computeDistance(self.geometry, self.geometry_data, pair)
+            if distances[n] > 0.0:
+                found[pair] = (distances[n], firsts[n], seconds[n])
+                continue
+            result = pin.computeDistance(self.geometry, self.geometry_data, pair)  # contact: coal's depth
             found[pair] = ((result.min_distance, result.getNearestPoint1(), result.getNearestPoint2())
-                        if result.min_distance <= 0.0 else (0.0, firsts[n], seconds[n]))
+                           if result.min_distance <= 0.0 else (0.0, firsts[n], seconds[n]))
         for k in self._coal_indices:  # pairs of other shapes: coal's distance
             result = pin.computeDistance(self.geometry, self.geometry_data, int(k))
             if result.min_distance < reach:
@@ -204,33 +213,58 @@ class PairClearance(Cost):
             distances[k] = distance
         return distances
 
-    def _point_jacobian(self, joint: int, point: np.ndarray) -> np.ndarray:
-        """d(point)/dq of a point [m] fixed to the body of ``joint`` (zero for the world), shape (3, nv)."""
-        if joint == 0:
-            return np.zeros((3, self.model.nv))
-        jacobian = pin.getJointJacobian(self.model, self.data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        return jacobian[:3] - pin.skew(point - self.data.oMi[joint].translation) @ jacobian[3:]
+    def _placements(self, states: FrameStates) -> np.ndarray:
+        """The geometries' placements in the world (N, G, 4, 4) (homogeneous) from their frames' ``states``."""
+        frames, objects = self.model.frames, self.geometry.geometryObjects
+        local = np.array([(frames[item.parentFrame].placement.inverse() * item.placement).homogeneous
+                          for item in objects])
+        world = np.zeros((len(states.positions), len(objects), 4, 4))
+        world[:, :, :3, :3] = states.rotations[:, self._frame_of]
+        world[:, :, :3, 3] = states.positions[:, self._frame_of]
+        world[:, :, 3, 3] = 1.0
+        return world @ local
+
+    def _point_slopes(self, states: FrameStates, n: np.ndarray, geometries: np.ndarray, points: np.ndarray,
+                      directions: np.ndarray) -> np.ndarray:
+        """u^T dp/dq (M, nv) of points p [m] (M, 3) fixed to ``geometries`` at configurations ``n``, along
+        unit vectors u (M, 3): u^T (J_v - [p - o]_x J_w) with the LWA Jacobian of the geometry's frame at o."""
+        frame = self._frame_of[geometries]
+        jacobians = states.jacobians[n, frame]
+        arms = points - states.positions[n, frame]
+        return (np.einsum("mi,miv->mv", directions, jacobians[:, :3])
+                - np.einsum("mi,miv->mv", np.cross(directions, arms), jacobians[:, 3:]))
 
     def evaluate(self, points: KinematicPoints) -> tuple[np.ndarray, np.ndarray]:
-        values, gradients = np.zeros(len(points)), np.zeros(points.redundant.shape)
-        objects, pairs = self.geometry.geometryObjects, self.geometry.collisionPairs
-        for n, (q, tangent) in enumerate(zip(points.q, points.tangents)):
-            pin.computeJointJacobians(self.model, self.data, q)
-            pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data)
-            slope = np.zeros(self.model.nv)
-            for k, distance, first, second in self._pairs_within(self.activation):
-                pair = pairs[k]
-                if distance <= 0.0:
-                    values[n] = -np.inf
-                    break
-                direction = (second - first) / np.linalg.norm(second - first)
-                ratio = self.activation / distance
-                values[n] -= (ratio - 1.0) ** 2
-                slope += 2.0 * (ratio - 1.0) * ratio / distance * (
-                    direction @ (self._point_jacobian(objects[pair.second].parentJoint, second)
-                                 - self._point_jacobian(objects[pair.first].parentJoint, first)))
-            gradients[n] = slope @ tangent
-        return values, gradients
+        states = self._kinematics.evaluate(points.q)
+        distances, firsts, seconds = self._polytopes.distances(self._placements(states), self._polytope_pairs,
+                                                               self.activation)
+        near = [(n, self._polytope_pairs[k], distances[n, k], firsts[n, k], seconds[n, k])
+                for n, k in zip(*np.nonzero(distances < self.activation))]
+        for n, q in enumerate(points.q if len(self._coal_indices) else []):  # other shapes: coal's distances
+            pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data, q)
+            for k in self._coal_indices:
+                result = pin.computeDistance(self.geometry, self.geometry_data, int(k))
+                if result.min_distance < self.activation:
+                    pair = self.geometry.collisionPairs[int(k)]
+                    near.append((n, (pair.first, pair.second), result.min_distance, result.getNearestPoint1(),
+                                 result.getNearestPoint2()))
+        values, slopes = np.zeros(len(points)), np.zeros((len(points), self.model.nv))
+        if near:
+            at = np.array([entry[0] for entry in near])
+            pairs = np.array([entry[1] for entry in near])
+            distance = np.array([entry[2] for entry in near])
+            first, second = np.array([entry[3] for entry in near]), np.array([entry[4] for entry in near])
+            contact = distance <= 0.0
+            values[at[contact]] = -np.inf
+            free = ~contact
+            at, pairs, distance, first, second = at[free], pairs[free], distance[free], first[free], second[free]
+            direction = (second - first) / np.linalg.norm(second - first, axis=1)[:, None]
+            ratio = self.activation / distance
+            np.add.at(values, at, -(ratio - 1.0) ** 2)
+            slope = (self._point_slopes(states, at, pairs[:, 1], second, direction)
+                     - self._point_slopes(states, at, pairs[:, 0], first, direction))
+            np.add.at(slopes, at, (2.0 * (ratio - 1.0) * ratio / distance)[:, None] * slope)
+        return values, np.einsum("nv,nvr->nr", slopes, points.tangents)
 
 
 @COSTS.register("clearance")

@@ -16,7 +16,7 @@ is computed from the direction between the shapes' centres: Wolfe's least-norm p
 support (the furthest vertex over all of them, not a hill climb). It is certified by the
 separating plane of its own direction u, min over {b - a} of u.(b - a) <= d_true <= |b - a|:
 it stops when both bounds meet within 1e-13 m, or as soon as the lower bound of some direction
-is over the distance of interest. The iterations run compiled, all the pairs of a configuration in
+is over the distance of interest. The iterations run compiled, all the pairs at N configurations in
 one call (:mod:`.distance_kernels`); coal is not called for these pairs.
 """
 
@@ -60,13 +60,13 @@ class SweptPolytopes:
         self._radii = np.array([radius for _, radius in packed], dtype=float)
         self._centers = np.array([vertices.mean(axis=0) if len(vertices) else np.zeros(3) for vertices, _ in packed])
 
-    def distances(self, placements: list[pin.SE3], pairs: np.ndarray,
+    def distances(self, placements: np.ndarray, pairs: np.ndarray,
                   reach: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The distances [m] (0 at contact, infinity from ``reach`` [m] on) of ``pairs`` (m, 2) of geometries
-        (swept polytopes, placed in the world by ``placements``), and their witness points (m, 3) [m]."""
-        count = len(pairs)
-        distances, firsts, seconds = np.empty(count), np.empty((count, 3)), np.empty((count, 3))
-        swept_distances(self._vertices, self._offsets, self._centers,
-                        np.array([placement.homogeneous for placement in placements]), self._radii, pairs,
-                        reach, distances, firsts, seconds)
+        (swept polytopes) at N configurations, their placements in the world ``placements`` (N, G, 4, 4)
+        (homogeneous), and their witness points (N, m, 3) [m]; distances (N, m)."""
+        shape = (len(placements), len(pairs))
+        distances, firsts, seconds = np.empty(shape), np.empty(shape + (3,)), np.empty(shape + (3,))
+        swept_distances(self._vertices, self._offsets, self._centers, np.ascontiguousarray(placements, dtype=float),
+                        self._radii, pairs, reach, distances, firsts, seconds)
         return distances, firsts, seconds

@@ -227,17 +227,20 @@ cdef int _pair_distance(const double[:, ::1] vertices, const long[::1] offsets, 
 
 
 def swept_distances(const double[:, ::1] vertices, const long[::1] offsets, const double[:, ::1] centers,
-                    const double[:, :, ::1] placements, const double[::1] radii, const long[:, ::1] pairs,
-                    double reach, double[::1] distances, double[:, ::1] firsts, double[:, ::1] seconds) -> None:
-    """The distances [m] (0 at contact) and witness points [m] of swept polytopes, pair by pair.
+                    const double[:, :, :, ::1] placements, const double[::1] radii, const long[:, ::1] pairs,
+                    double reach, double[:, ::1] distances, double[:, :, ::1] firsts,
+                    double[:, :, ::1] seconds) -> None:
+    """The distances [m] (0 at contact) and witness points [m] of swept polytopes, at N configurations.
 
     Shape s has the vertices ``vertices[offsets[s]:offsets[s + 1]]`` and a point ``centers[s]`` inside
-    their hull (its own frame), the swept radius ``radii[s]`` and the placement ``placements[s]`` in the
-    world (homogeneous 4 x 4); pair k is the shapes ``pairs[k]``. Writes ``distances[k]`` (infinity
-    where the distance is ``reach`` or more: the separating plane of some direction certifies it) and,
-    where under ``reach``, the witness points ``firsts[k]``, ``seconds[k]`` (world).
+    their hull (its own frame) and the swept radius ``radii[s]``; at configuration n its placement in the
+    world is ``placements[n, s]`` (homogeneous 4 x 4). Pair k is the shapes ``pairs[k]``. Writes
+    ``distances[n, k]`` (infinity where the distance is ``reach`` or more: the separating plane of some
+    direction certifies it) and, where under ``reach``, the witness points ``firsts[n, k]``,
+    ``seconds[n, k]`` (world).
     """
-    cdef Py_ssize_t k
-    for k in range(pairs.shape[0]):
-        _pair_distance(vertices, offsets, centers, placements, radii, pairs[k, 0], pairs[k, 1], reach,
-                       &distances[k], &firsts[k, 0], &seconds[k, 0])
+    cdef Py_ssize_t n, k
+    for n in range(placements.shape[0]):
+        for k in range(pairs.shape[0]):
+            _pair_distance(vertices, offsets, centers, placements[n], radii, pairs[k, 0], pairs[k, 1], reach,
+                           &distances[n, k], &firsts[n, k, 0], &seconds[n, k, 0])
