@@ -20,7 +20,7 @@ import redres
 from redres.cli import main
 from redres.costs import build_cost
 from redres.exceptions import ConfigError, NotWithinLimits, PoseUnreachable
-from redres.null_space.kinematics import null_bases
+from redres.null_space.kinematics import null_bases, project_onto_task
 from redres.null_space.reference import null_space_reference
 from redres.null_space.row_qp import solve_row_qp
 from redres.null_space.smoothing import JointLimits, self_motion_qp, smooth_self_motion
@@ -258,3 +258,17 @@ def test_any_arm_toml_arm_plans_in_the_null_space_form_whatever_joint_it_names(t
     ours, theirs = redres.plan(mine, config=config), redres.plan(bundled, config=config)
     np.testing.assert_allclose(ours.q, theirs.q, atol=1e-9)
     np.testing.assert_array_equal(ours.zeta[:, 0], ours.q[:, mine.redundant_q[0]])
+
+
+def test_a_pose_held_at_a_kinematic_singularity_is_refused_naming_the_time():
+    robot = redres.load("panda")
+    upright = np.zeros(robot.model.nq)  # joints 1, 3, 5 and 7 on one vertical line
+    model, frame = _pinocchio_arm("panda")
+    full = pin.neutral(model)
+    jacobian = pin.computeFrameJacobian(model, model.createData(), full, frame, pin.ReferenceFrame.LOCAL)
+    assert np.linalg.matrix_rank(jacobian[:, :7], tol=1e-9) < 6  # singular, by Pinocchio
+    pose = robot.pose(upright)
+    with pytest.raises(PoseUnreachable, match=r"t = 1\.2500 s: the arm is at a kinematic singularity .*cannot be "
+                                              r"held") as error:
+        project_onto_task(robot, upright[None], pose[None], np.array([1.25]))
+    assert error.value.time == 1.25
