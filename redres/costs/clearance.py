@@ -136,6 +136,9 @@ class PairClearance(Cost):
         frames = sorted({item.parentFrame for item in geometry.geometryObjects})
         self._kinematics = TreeKinematics(self.model, frames)
         self._frame_of = np.array([frames.index(item.parentFrame) for item in geometry.geometryObjects])
+        self._frame_inverses = np.array([self.model.frames[item.parentFrame].placement.inverse().homogeneous
+                                         for item in geometry.geometryObjects])
+        """Per geometry: its frame's placement from its joint's, inverted (4 x 4): the frame from the joint."""
         self.remove_pairs([])
 
     def remove_pairs(self, indices) -> None:
@@ -214,10 +217,10 @@ class PairClearance(Cost):
         return distances
 
     def _placements(self, states: FrameStates) -> np.ndarray:
-        """The geometries' placements in the world (N, G, 4, 4) (homogeneous) from their frames' ``states``."""
-        frames, objects = self.model.frames, self.geometry.geometryObjects
-        local = np.array([(frames[item.parentFrame].placement.inverse() * item.placement).homogeneous
-                          for item in objects])
+        """The geometries' placements in the world (N, G, 4, 4) (homogeneous) from their frames' ``states``
+        (the placements in their joints read anew: an obstacle's can be moved between calls)."""
+        objects = self.geometry.geometryObjects
+        local = self._frame_inverses @ np.array([item.placement.homogeneous for item in objects])
         world = np.zeros((len(states.positions), len(objects), 4, 4))
         world[:, :, :3, :3] = states.rotations[:, self._frame_of]
         world[:, :, :3, 3] = states.positions[:, self._frame_of]
