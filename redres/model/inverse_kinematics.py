@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pinocchio as pin
 
 from ..exceptions import NotWithinLimits, PoseUnreachable, WorkingModeChanged
 from ..validate import finite_array
@@ -103,6 +104,42 @@ class LimitedJoints:
                              robot.lower[q], robot.upper[q])
 
 
+_ANGLES = {"JointModelRX": 1, "JointModelRY": 1, "JointModelRZ": 1, "JointModelRevoluteUnaligned": 1,
+           "JointModelUniversal": 2, "JointModelSphericalZYX": 3}
+"""Joints whose configuration coordinates are angles, and how many: a turn of 2 pi in any of them is
+the same placement."""
+
+
+def angle_coordinates(model: pin.Model) -> np.ndarray:
+    """Configuration indices of ``model`` that are angles (:data:`_ANGLES`, a composite's parts too)."""
+    indices: list[int] = []
+    for joint in model.joints[1:]:
+        parts = list(joint.extract().joints) if joint.shortname() == "JointModelComposite" else [joint]
+        start = joint.idx_q
+        for part in parts:
+            count = _ANGLES.get(part.shortname(), 0)
+            indices.extend(range(start, start + count))
+            start += part.nq
+    return np.array(indices, dtype=int)
+
+
+def nearest_turns(robot: RobotModel, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``q`` (..., nq) with each angle coordinate moved by whole turns to lie within pi of ``reference``'s
+    (same shape or (nq,)), where that stays within the joint's limits: the same placements, the
+    solution nearest the reference."""
+    angles, turn = robot.angle_q, 2.0 * np.pi
+    q = np.array(q, dtype=float)
+    values, near = q[..., angles], np.asarray(reference, dtype=float)[..., angles]
+    lower, upper = robot.lower[angles] - LIMIT_TOLERANCE, robot.upper[angles] + LIMIT_TOLERANCE
+    nearest = values - turn * np.round((values - near) / turn)
+    best, distance = values, np.full(values.shape, np.inf)
+    for candidate in (nearest, nearest - turn, nearest + turn):  # the nearest turn within the limits
+        better = (candidate >= lower) & (candidate <= upper) & (np.abs(candidate - near) < distance)
+        best, distance = np.where(better, candidate, best), np.where(better, np.abs(candidate - near), distance)
+    q[..., angles] = best
+    return q
+
+
 def within_limits(robot: RobotModel, q: np.ndarray) -> np.ndarray:
     """Whether the limited joints (:class:`LimitedJoints`) of configurations (N, nq) are within their limits,
     shape (N,)."""
@@ -145,6 +182,7 @@ def solve_one(robot: RobotModel, pose: np.ndarray, redundant: np.ndarray, q_gues
         mode = robot.home_mode if q_guess is None else working_mode(robot, q)
     q[robot.redundant_q] = redundant
     solved, converged, matrices, _ = newton.solve(robot.data, q[None], robot.layout.unknown_v, pose[None])
+    solved = nearest_turns(robot, solved, q)
     if not converged[0]:
         raise PoseUnreachable(f"pose {np.array2string(pose, precision=5)} is out of reach: "
                               f"{open_loop(robot, solved[0], pose)}", pose=pose)
@@ -174,14 +212,28 @@ def solve_path(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray, q_st
         previous = path[k - 1] if k else start
         try:
             path[k] = solve_one(robot, poses[k], redundant[k], previous, mode)
-        except (PoseUnreachable, WorkingModeChanged) as error:
-            where = f"t = {times[k]:.4f} s" if times is not None else f"step {k}"
-            raise type(error)(f"{where}: {error}") from None
+        except (PoseUnreachable, WorkingModeChanged, NotWithinLimits) as error:
+            raise _at_step(error, int(k), times) from None
+    # Each step was solved from its own guess: an angle may have come out whole turns away from
+    # the step before. The path is the continuous one from the start, within the limits.
+    angles = robot.angle_q
+    path[:, angles] = np.unwrap(np.vstack([start[angles], path[:, angles]]), axis=0)[1:]
+    for k in np.flatnonzero(~within_limits(robot, path))[:1]:
+        try:
+            check_limits(robot, path[k], poses[k])
         except NotWithinLimits as error:
-            where = f"t = {times[k]:.4f} s" if times is not None else f"step {k}"
-            raise NotWithinLimits(f"{where}: {error}", joint=error.joint, value=error.value, lower=error.lower,
-                                  upper=error.upper, time=None if times is None else float(times[k])) from None
+            raise _at_step(error, int(k), times) from None
     return path
+
+
+def _at_step(error: PoseUnreachable | WorkingModeChanged | NotWithinLimits, k: int,
+             times: np.ndarray | None) -> PoseUnreachable | WorkingModeChanged | NotWithinLimits:
+    """``error`` of step ``k`` of a path, its message led by the time (or the step)."""
+    where = f"t = {times[k]:.4f} s" if times is not None else f"step {k}"
+    if isinstance(error, NotWithinLimits):
+        return NotWithinLimits(f"{where}: {error}", joint=error.joint, value=error.value, lower=error.lower,
+                               upper=error.upper, time=None if times is None else float(times[k]))
+    return type(error)(f"{where}: {error}")
 
 
 def open_loop(robot: RobotModel, q: np.ndarray, pose: np.ndarray) -> str:
@@ -223,4 +275,4 @@ def forward(robot: RobotModel, actuated, q_guess: np.ndarray | None) -> np.ndarr
                             (len(robot.actuated_names),))
     q = (robot.q_home if q_guess is None else finite_array(q_guess, "q_guess", (robot.model.nq,))).copy()
     q[robot.actuated_q] = actuated
-    return newton.close(robot.data, q, robot.layout.passive_v)[0]
+    return nearest_turns(robot, newton.close(robot.data, q, robot.layout.passive_v)[0], q)

@@ -59,6 +59,8 @@ class RobotModel:
         limited_joints: The joints whose limits the inverse kinematics holds: the actuated ones and
             the passive ones with position limits in the description
             (:class:`~redres.model.inverse_kinematics.LimitedJoints`).
+        angle_q: Configuration indices that are angles (a turn is the same placement): the
+            inverse and forward kinematics return the turn nearest their guess, and paths continuous.
         equations: The closure equations; ``layout``: the kinematics' velocity index sets.
         data: The per-call data (:class:`~redres.model.kinematics_data.KinematicsData`).
 
@@ -106,6 +108,7 @@ class RobotModel:
         self.mode_signs = ModeSigns(self.mode_blocks)
         self.home_mode = self.working_mode(self.q_home)
         self.limited_joints = inverse_kinematics.LimitedJoints.of(self)
+        self.angle_q = inverse_kinematics.angle_coordinates(self.model)
 
     # ------------------------------------------------------------ configurations and frames
 
