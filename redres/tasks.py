@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import csv
 import io
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +49,14 @@ class Task:
     def stages(self) -> int:
         """Number of time steps n."""
         return len(self.time) - 1
+
+    def in_order(self, coordinates: Sequence[str]) -> Task:
+        """This task with its pose columns in the order of ``coordinates`` where it has the same
+        coordinates in another order (itself otherwise, for the robot's check to name the difference)."""
+        if tuple(coordinates) == self.coordinates or sorted(coordinates) != sorted(self.coordinates):
+            return self
+        order = [self.coordinates.index(name) for name in coordinates]
+        return replace(self, coordinates=tuple(coordinates), poses=np.ascontiguousarray(self.poses[:, order]))
 
 
 def quintic_segments(poses: np.ndarray, durations: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -122,3 +124,22 @@ def test_an_se3_line_needs_a_spatial_pose(tmp_path):
 def _write(path, text: str):
     path.write_text(text)
     return path
+
+
+def test_a_task_in_another_coordinate_order_plans_as_in_the_robots(tmp_path):
+    """Coordinates are matched by name: the same poses written rz, x, y plan the same inputs."""
+    import redres
+
+    text = (Path(__file__).parent / "data" / "short_task.toml").read_text()
+    shuffled = text.replace('coordinates = ["x", "y", "rz"]', 'coordinates = ["rz", "x", "y"]').replace(
+        "poses = [[-0.02, -0.09, -0.0872664626], [-0.015, -0.085, -0.1]]",
+        "poses = [[-0.0872664626, -0.02, -0.09], [-0.1, -0.015, -0.085]]")
+    assert shuffled != text
+    (tmp_path / "shuffled.toml").write_text(shuffled)
+    robot = redres.load("3prrr", variant="3PRRR")
+    plan = redres.plan(robot, task=Path(__file__).parent / "data" / "short_task.toml")
+    again = redres.plan(robot, task=tmp_path / "shuffled.toml")
+    np.testing.assert_array_equal(again.actuated, plan.actuated)
+    np.testing.assert_array_equal(again.pose, plan.pose)
+    with pytest.raises(ConfigError, match=r"has coordinates \['x', 'y'\]"):
+        robot.check_task_coordinates(["x", "y"], "partial")

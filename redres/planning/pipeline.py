@@ -103,6 +103,7 @@ def plan(robot: RobotModel, task: Task | str | Path | None = None, config: Plann
     if not isinstance(task, Task) or not isinstance(config, PlanningConfig):
         raise ConfigError(f"plan: expected a Task (or its file) and a PlanningConfig (or its file), got "
                           f"{type(task).__name__} and {type(config).__name__}")
+    task = task.in_order(robot.task_coordinates)
     robot.check_task_coordinates(task.coordinates, task.source or task.name, task.poses, task.time)
     if config.parametrisation == "null_space":  # eq. 2's general form, for serial arms
         from ..null_space.planning import plan_null_space

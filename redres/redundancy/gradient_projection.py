@@ -123,6 +123,7 @@ def gradient_projection(robot: RobotModel, cost: Cost, task: Task, zeta_start: n
         PoseUnreachable: A pose is out of reach (names the time).
         RedresError: The flow leaves the admissible set of H or the reach (names the time).
     """
+    task = task.in_order(robot.task_coordinates)
     robot.check_task_coordinates(task.coordinates, task.name)
     for name, value in (("tolerance", tolerance), ("accuracy", accuracy)):
         if not value > 0 or not np.isfinite(value):
