@@ -14,6 +14,7 @@ import sys
 import tempfile
 import warnings
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -324,14 +325,21 @@ def _add_robot_arguments(command: argparse.ArgumentParser, variants: str) -> Non
                                                 "(e.g. one leg of a biped)")
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse's parser, whose errors are one line (argparse prints its usage block first)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``redres`` command."""
-    parser = argparse.ArgumentParser(prog="redres", description=_DESCRIPTION,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _OneLineParser(prog="redres", description=_DESCRIPTION,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"redres {__version__}",
                         help="print the version and exit")
     parser.add_argument("--debug", action="store_true", help="on an unexpected error, print its traceback")
-    debug = argparse.ArgumentParser(add_help=False)  # --debug after the command too
+    debug = _OneLineParser(add_help=False)  # --debug after the command too
     debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 

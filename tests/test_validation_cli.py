@@ -82,3 +82,18 @@ def test_warnings_are_one_line(capsys, monkeypatch):
     monkeypatch.setattr(cli, "_command_inspect", warns)
     assert cli.main(["inspect", "3prrr"]) == 0
     assert capsys.readouterr().err == "redres: warning: a joint_name names no joint\n"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["plan", "panda", "--parametrisation", "foo"], "argument --parametrisation: invalid choice: 'foo'"),
+    (["plan", "3prrr", "--bogus"], "unrecognized arguments: --bogus"),
+    ([], "the following arguments are required: COMMAND"),
+    (["run"], "the following arguments are required: plan"),
+])
+def test_argument_errors_are_one_line(capsys, argv, message):
+    """argparse prints its usage block before the error; redres prints the error alone."""
+    with pytest.raises(SystemExit) as exited:
+        cli.main(argv)
+    assert exited.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and "--help" in err and "usage:" not in err
