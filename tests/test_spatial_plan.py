@@ -230,3 +230,22 @@ def test_a_task_turning_past_pi_is_refused_naming_the_time(robots, tmp_path):
     first = int(np.argmax(np.abs(task.poses[:, 5]) >= np.pi))
     with pytest.raises(ConfigError, match=f"t = {task.time[first]:.4f} s: the rotation vector"):
         plan(robots["6-PUPS"], task)
+
+
+def test_a_leg_past_its_stroke_in_the_gradient_projection_names_the_time_and_by_how_much(tmp_path):
+    """A task of an outside check: the 6-PUPS's gradient projection meets leg l_2's lower stroke
+    (0.38 m) by 3e-7 m; the error gives the time, and the excess where rounding prints the limit."""
+    path = tmp_path / "turn.toml"
+    path.write_text('name = "turn"\ncoordinates = ["x", "y", "z", "rx", "ry", "rz"]\ndt = 0.002\n'
+                    'profile = "se3_line"\nposes = [[0, 0, 0, 0, 0, 0.0], [0.04, 0.02, -0.05, 0.05, 0.12, -0.4], '
+                    '[-0.03, -0.02, 0.03, 0.08, -0.1, 0.3]]\ndurations = [1.5, 1.5]\n')
+    robot = redres.load("hexapod", variant="6-PUPS")
+    expected = r"^t = \d+\.\d{4} s: .*'l_\d' at [\d.]+, [\d.e-]+ below its limits"
+    with pytest.raises(NotWithinLimits, match=expected) as caught:
+        plan(robot, task=path)
+    error = caught.value
+    assert error.time is not None and error.value < error.lower
+    task = load_task(path)
+    assert task.time[0] < error.time < task.time[-1]
+    index = robot.limited_joints.names.index(error.joint)
+    assert error.lower == robot.limited_joints.lower[index]

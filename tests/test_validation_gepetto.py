@@ -164,7 +164,7 @@ def test_task_frame_from_the_command_line_and_the_api(tmp_path, capsys, referenc
     robot = redres.load(path, task_frame="effector", task_coordinates=["x", "y"])
     np.testing.assert_allclose(robot.actuated(robot.inverse_kinematics(POSE)),
                                reference.actuated(reference.inverse_kinematics(POSE)), atol=1e-9)
-    with pytest.raises(DescriptionError, match="given together"):
+    with pytest.raises(DescriptionError, match="go together: .* missing"):
         redres.load(path, task_frame="effector")
 
 

@@ -501,7 +501,8 @@ def read_description(path: Path, trust_xacro: bool = False, task_frame: str | No
         freeze_joints(description, [str(j) for j in fixed_joints], str(path), element="--fixed-joints")
     if task_frame is not None or task_coordinates is not None:
         if task_frame is None or not task_coordinates:
-            raise DescriptionError("a task frame and its task coordinates are given together "
-                                   "(--task-frame and --task-coordinates)", file=str(path))
+            missing = "a task frame (--task-frame)" if task_frame is None else "task coordinates (--task-coordinates)"
+            raise DescriptionError(f"task frame and task coordinates go together: {missing} missing",
+                                   file=str(path))
         description.task_frame, description.task_coordinates = str(task_frame), [str(c) for c in task_coordinates]
     return description

@@ -157,8 +157,15 @@ def check_limits(robot: RobotModel, q: np.ndarray, pose: np.ndarray) -> None:
         if not lower - LIMIT_TOLERANCE <= value <= upper + LIMIT_TOLERANCE:
             raise NotWithinLimits(
                 f"pose {np.array2string(pose, precision=5)}: the inverse kinematics puts {kind} joint {name!r} "
-                f"at {value:.6g}, outside its limits [{lower:.6g}, {upper:.6g}]", joint=name, value=float(value),
+                f"at {value:.6g}, {_beyond(value, lower, upper)} its limits [{lower:.6g}, {upper:.6g}]",
+                joint=name, value=float(value),
                 lower=float(lower), upper=float(upper))
+
+
+def _beyond(value: float, lower: float, upper: float) -> str:
+    """'0.0001 below' / '3.3e-07 above': by how much ``value`` is outside [lower, upper] (rounded
+    values may print equal to the limit)."""
+    return f"{lower - value:.2g} below" if value < lower else f"{value - upper:.2g} above"
 
 
 def solve_batch(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray, q_guess: np.ndarray,

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..costs.cost import Cost
 from ..costs.point import KinematicPoints
-from ..exceptions import PoseUnreachable, RedresError
+from ..exceptions import NotWithinLimits, PoseUnreachable, RedresError
 from ..model.robot_model import RobotModel
 from .bdf import bdf_coefficients, solve_bdf
 from .flow import Flow, Grid, Maps, moved
@@ -98,13 +98,15 @@ def climb(flow: Flow, zeta: np.ndarray, q_guess: np.ndarray, tolerance: float = 
 def _single_step_error(flow: Flow, row: int, zeta: np.ndarray, q: np.ndarray, failure: RedresError) -> RedresError:
     """The error for a single step that has no solution: the pose out of reach at the last zeta
     (naming the time, the pose and the loop that stays open), else why the step failed."""
+    time = float(flow.times[row])
+    where = f"(with the redundant joints at {np.array2string(zeta, precision=4)}, where the gradient projection got)"
     try:
         flow.robot.inverse_kinematics(flow.poses[row], zeta, q_guess=q, mode=flow.mode)
     except PoseUnreachable as error:
-        time = float(flow.times[row])
-        return PoseUnreachable(f"t = {time:.4f} s: {error} (with the redundant joints at "
-                               f"{np.array2string(zeta, precision=4)}, where the gradient projection got)",
-                               pose=flow.poses[row], time=time)
+        return PoseUnreachable(f"t = {time:.4f} s: {error} {where}", pose=flow.poses[row], time=time)
+    except NotWithinLimits as error:
+        return NotWithinLimits(f"t = {time:.4f} s: {error} {where}", joint=error.joint, value=error.value,
+                               lower=error.lower, upper=error.upper, time=time)
     except RedresError as error:
         return error
     return failure if isinstance(failure, PoseUnreachable) else RedresError(str(failure))
