@@ -94,3 +94,28 @@ def test_a_limited_angle_takes_the_turn_within_its_limits():
     guess[column] += 2.0 * np.pi  # the same placement, past the limit
     solved = robot.inverse_kinematics(robot.pose(q), robot.redundant(q), q_guess=guess)
     np.testing.assert_allclose(solved, q, atol=1e-9)
+
+
+def test_nearest_turns_against_a_search_over_turns():
+    """Random angles, references and limits: the turn chosen is the nearest within the limits, found
+    here by trying every turn from -6 to 6 (an angle with none within the limits is left)."""
+    from redres.model.turns import nearest_turns
+
+    rng = np.random.default_rng(7)
+    count = 2000
+    q, reference = rng.uniform(-30, 30, count), rng.uniform(-10, 10, count)
+    lower = np.where(rng.random(count) < 0.5, -np.inf, rng.uniform(-8, 2, count))
+    floor = np.where(np.isfinite(lower), lower, -8.0)
+    upper = np.where(rng.random(count) < 0.5, np.inf, floor + rng.uniform(0.5, 9, count))
+    got = nearest_turns(q, reference, np.arange(count), lower, upper)
+    for i in range(count):
+        candidates = q[i] + 2.0 * np.pi * np.arange(-12, 13)
+        inside = candidates[(candidates >= lower[i]) & (candidates <= upper[i])]
+        expected = inside[np.argmin(np.abs(inside - reference[i]))] if len(inside) else q[i]
+        assert abs(got[i] - expected) < 1e-9
+
+
+def test_a_mounted_home_lies_on_the_turns_of_its_guess(five_bar):
+    """Gepetto's files leave the home to the mount, from 0: every angle of it within pi of 0."""
+    robot, _ = five_bar
+    assert np.abs(robot.q_home[robot.angle_q]).max() <= np.pi + 1e-12

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ClosureNotSatisfied, DescriptionError, FrameNotFound, JointNotFound, MobilityMismatch
-from . import assembly, newton
+from . import assembly, newton, turns
 from .closure import LoopConstraint
 from .description import RobotDescription
 from .joint_substitution import open_missing_limits, substitute_joints
@@ -318,7 +318,9 @@ def assemble_home(data: KinematicsData, joints: JointSets, description: RobotDes
     how = "after Newton with the actuators at their home values"
     if not set(joints.actuated_names) & set(description.home):
         try:
-            return newton.close(data, assembly.mount(model, loops, q), passive)[0]
+            closed = newton.close(data, assembly.mount(model, loops, q), passive)[0]
+            return turns.nearest_turns(closed, q, turns.angle_coordinates(model), model.lowerPositionLimit,
+                                       model.upperPositionLimit)
         except ClosureNotSatisfied as error:
             residual, how = error.residual, "with every joint free, from the home values"
     raise DescriptionError(

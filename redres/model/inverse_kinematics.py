@@ -17,11 +17,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
 from ..exceptions import NotWithinLimits, PoseUnreachable, WorkingModeChanged
 from ..validate import finite_array
-from . import newton
+from . import newton, turns
 from .analysis import ModeBlock, worst_loop
 
 if TYPE_CHECKING:
@@ -104,40 +103,10 @@ class LimitedJoints:
                              robot.lower[q], robot.upper[q])
 
 
-_ANGLES = {"JointModelRX": 1, "JointModelRY": 1, "JointModelRZ": 1, "JointModelRevoluteUnaligned": 1,
-           "JointModelUniversal": 2, "JointModelSphericalZYX": 3}
-"""Joints whose configuration coordinates are angles, and how many: a turn of 2 pi in any of them is
-the same placement."""
-
-
-def angle_coordinates(model: pin.Model) -> np.ndarray:
-    """Configuration indices of ``model`` that are angles (:data:`_ANGLES`, a composite's parts too)."""
-    indices: list[int] = []
-    for joint in model.joints[1:]:
-        parts = list(joint.extract().joints) if joint.shortname() == "JointModelComposite" else [joint]
-        start = joint.idx_q
-        for part in parts:
-            count = _ANGLES.get(part.shortname(), 0)
-            indices.extend(range(start, start + count))
-            start += part.nq
-    return np.array(indices, dtype=int)
-
-
 def nearest_turns(robot: RobotModel, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """``q`` (..., nq) with each angle coordinate moved by whole turns to lie within pi of ``reference``'s
-    (same shape or (nq,)), where that stays within the joint's limits: the same placements, the
-    solution nearest the reference."""
-    angles, turn = robot.angle_q, 2.0 * np.pi
-    q = np.array(q, dtype=float)
-    values, near = q[..., angles], np.asarray(reference, dtype=float)[..., angles]
-    lower, upper = robot.lower[angles] - LIMIT_TOLERANCE, robot.upper[angles] + LIMIT_TOLERANCE
-    nearest = values - turn * np.round((values - near) / turn)
-    best, distance = values, np.full(values.shape, np.inf)
-    for candidate in (nearest, nearest - turn, nearest + turn):  # the nearest turn within the limits
-        better = (candidate >= lower) & (candidate <= upper) & (np.abs(candidate - near) < distance)
-        best, distance = np.where(better, candidate, best), np.where(better, np.abs(candidate - near), distance)
-    q[..., angles] = best
-    return q
+    """``q`` (..., nq) with each angle coordinate moved by whole turns to lie nearest ``reference``'s
+    (same shape or (nq,)) within the joint's limits (:func:`~redres.model.turns.nearest_turns`)."""
+    return turns.nearest_turns(q, reference, robot.angle_q, robot.lower, robot.upper, LIMIT_TOLERANCE)
 
 
 def within_limits(robot: RobotModel, q: np.ndarray) -> np.ndarray:

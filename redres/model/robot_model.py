@@ -27,7 +27,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..exceptions import ConfigError
-from . import analysis, differential, inverse_kinematics
+from . import analysis, differential, inverse_kinematics, turns
 from .analysis import IdleFreedom, Mobility, ModeBlock
 from .description import RobotDescription
 from .differential import RedundancyDerivatives, batch
@@ -108,7 +108,7 @@ class RobotModel:
         self.mode_signs = ModeSigns(self.mode_blocks)
         self.home_mode = self.working_mode(self.q_home)
         self.limited_joints = inverse_kinematics.LimitedJoints.of(self)
-        self.angle_q = inverse_kinematics.angle_coordinates(self.model)
+        self.angle_q = turns.angle_coordinates(self.model)
 
     # ------------------------------------------------------------ configurations and frames
 
