@@ -219,6 +219,21 @@ def _summary(plan) -> str:
     return "\n".join(lines)
 
 
+def _speed_warnings(robot, plan) -> list[str]:
+    """A line per actuated joint whose speed along ``plan`` (central differences of its inputs) passes
+    the description's velocity limit: the smoothing bounds the redundant joints only."""
+    speeds = np.abs(np.gradient(plan.actuated, plan.t, axis=0))
+    limits = robot.velocity_limit[robot.actuated_v]
+    lines = []
+    for name, speed, limit in zip(robot.actuated_names, speeds.T, limits):
+        peak, unit = int(np.argmax(speed)), robot.actuated_units[name]
+        if np.isfinite(limit) and limit > 0 and speed[peak] > limit * (1 + 1e-9):
+            lines.append(f"  warning: {name} reaches {speed[peak]:.4g} {unit}/s at t = {plan.t[peak]:.3f} s, "
+                         f"{speed[peak] / limit:.3g}x its velocity limit {limit:.4g} (the smoothing bounds the "
+                         "redundant joints only; redres run's pre-flight check refuses this plan)")
+    return lines
+
+
 def _command_plan(args: argparse.Namespace) -> None:
     from .planning import plan
 
@@ -241,6 +256,8 @@ def _command_plan(args: argparse.Namespace) -> None:
     result = plan(robot, args.task, config or args.config, progress=ProgressBar())  # None: the robot's defaults
     out = result.save(args.out)
     print(_summary(result))
+    for line in _speed_warnings(robot, result):
+        print(line)
     print(f"  wrote {out}")
     if args.plots:
         from .plots import plot_plan

@@ -150,3 +150,26 @@ def test_the_arm_smoothing_is_the_whole_horizon_qp_optimum():
     j_plan = problem.cost(problem.integrate(smoothed.jerk))
     j_qp = problem.cost(problem.integrate(qp.jerk))
     assert abs(j_plan - j_qp) <= 1e-6 * j_qp
+
+
+def test_a_plan_past_a_joints_velocity_limit_says_so(tmp_path, capsys):
+    """The smoothing bounds the redundant joint only: a fast wrist roll takes panda_joint7 past its
+    URDF velocity limit (read by Pinocchio), and `redres plan` says which joint, when and how far."""
+    from redres import cli
+
+    task = tmp_path / "roll.toml"
+    task.write_text('name = "roll"\ncoordinates = ["x", "y", "z", "rx", "ry", "rz"]\ndt = 0.002\n'
+                    'profile = "se3_line"\nposes = [[0, 0, 0, 0, 0, 0], [0.02, 0, 0, 0, 0, 2.0]]\ndurations = [1.0]\n')
+    assert cli.main(["plan", "panda", "--task", str(task), "--out", str(tmp_path / "roll.npz")]) == 0
+    out = capsys.readouterr().out
+    plan = redres.Plan.load(tmp_path / "roll.npz")
+    model, _ = _pinocchio_arm("panda")
+    warned = []
+    for column, name in enumerate(plan.actuated_names):
+        joint = model.joints[model.getJointId(name)]
+        speed = np.abs(np.gradient(plan.actuated[:, column], plan.t))
+        if speed.max() > model.velocityLimit[joint.idx_v]:
+            warned.append(name)
+            ratio = speed.max() / model.velocityLimit[joint.idx_v]
+            assert f"warning: {name} reaches {speed.max():.4g} rad/s" in out and f"{ratio:.3g}x" in out
+    assert warned == ["panda_joint7"] and out.count("warning:") == 1
