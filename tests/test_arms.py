@@ -173,3 +173,20 @@ def test_a_plan_past_a_joints_velocity_limit_says_so(tmp_path, capsys):
             ratio = speed.max() / model.velocityLimit[joint.idx_v]
             assert f"warning: {name} reaches {speed.max():.4g} rad/s" in out and f"{ratio:.3g}x" in out
     assert warned == ["panda_joint7"] and out.count("warning:") == 1
+
+
+def test_a_singularity_of_the_joint_parametrisation_is_named_as_such(tmp_path):
+    """An outside check's path, home -> a pose where the whole arm is singular (panda_joint4 = -0.467 at
+    home's other joints) -> home: with panda_joint3 held, the other six joints meet a singularity of
+    their own first (t = 0.824 s here); the error says so, and names the null-space form."""
+    robot = redres.load("panda")
+    q = robot.q_home.copy()
+    q[robot.model.joints[robot.model.getJointId("panda_joint4")].idx_q] = -0.467002
+    middle = robot.pose(q)
+    poses = ", ".join("[" + ", ".join(f"{v:.12g}" for v in pose) + "]" for pose in (np.zeros(6), middle, np.zeros(6)))
+    task = tmp_path / "through.toml"
+    task.write_text(f'name = "through"\ncoordinates = ["x", "y", "z", "rx", "ry", "rz"]\ndt = 0.002\n'
+                    f'profile = "se3_line"\nposes = [{poses}]\ndurations = [2.0, 2.0]\n')
+    with pytest.raises(PoseUnreachable, match=r"singularity of the joint parametrisation") as caught:
+        redres.plan(robot, task=task)
+    assert caught.value.time is not None and caught.value.time < 2.0

@@ -241,8 +241,27 @@ def open_loop(robot: RobotModel, q: np.ndarray, pose: np.ndarray) -> str:
             break
     if not robot.loops:
         return (f"the task frame stays {np.linalg.norm(residual):.4g} (m, rad) off the pose at best: "
-                "out of reach, or beyond a singularity of the arm")
+                f"out of reach, or beyond a singularity of the arm{_held_joints_hint(robot, q, pose)}")
     return f"loop {worst_loop(data, q).replace('open by', 'stays open by at least')} m"
+
+
+def _held_joints_hint(robot: RobotModel, q: np.ndarray, pose: np.ndarray) -> str:
+    """Where a serial arm's joints but the redundant ones are singular and all its joints are not: a
+    singularity of the joint parametrisation, not of the arm (empty otherwise)."""
+    if not robot.redundant_names:
+        return ""
+    matrix = robot.data.equations.system(robot.data.states(q[None]), pose[None])[1][0]
+
+    def inverse_condition(columns: np.ndarray) -> float:
+        values = np.linalg.svd(matrix[:, columns], compute_uv=False)
+        return float(values[-1] / values[0]) if values[0] > 0 else 0.0
+
+    held, whole = inverse_condition(robot.layout.unknown_v), inverse_condition(robot.actuated_v)
+    if held < 1e-6 <= 1e-3 * whole:
+        return (f"; here the joints but {', '.join(robot.redundant_names)} are singular (1/cond {held:.2g}) and "
+                f"the whole arm is not ({whole:.2g}): a singularity of the joint parametrisation, which "
+                "parametrisation = \"null_space\" (--parametrisation null_space) does not have")
+    return ""
 
 
 def forward(robot: RobotModel, actuated, q_guess: np.ndarray | None) -> np.ndarray:
