@@ -146,12 +146,31 @@ def test_plan_file_arrays_are_the_documented_ones(plan_file):
             assert column_units <= documented, (key, column_units, documented)
 
 
-def test_plan_meta_keys_are_the_documented_ones(plan_file):
+@pytest.fixture(scope="module")
+def null_space_plan_file(tmp_path_factory) -> Path:
+    """A plan of the null-space form (a serial arm, a short path): its meta has keys of its own."""
+    from dataclasses import replace
+
+    from redres.planning import default_config
+
+    robot = redres.load("panda")
+    task = tmp_path_factory.mktemp("arm") / "short.toml"
+    task.write_text('name = "short"\ncoordinates = ["x", "y", "z", "rx", "ry", "rz"]\ndt = 0.01\n'
+                    'profile = "se3_line"\nposes = [[0, 0, 0, 0, 0, 0], [0.02, 0, 0.01, 0, 0, 0.1]]\ndurations = [1.0]\n')
+    plan = redres.plan(robot, task, replace(default_config(robot), parametrisation="null_space"))
+    return plan.save(task.with_suffix(".npz"))
+
+
+def test_plan_meta_keys_are_the_documented_ones(plan_file, null_space_plan_file):
     rows = _table("## Plan files", 1)
-    with np.load(plan_file, allow_pickle=False) as archive:
-        meta = json.loads(str(archive["meta"]))
-    assert set(meta) == set(_keys(rows))
     documented = {key: row[2] for key, row in zip(_keys(rows), rows)}
-    for section in ("gradient_projection", "smoothing", "weights", "limits"):  # their fields, named
-        for field in meta[section]:
-            assert f"`{field}`" in documented[section], (section, field)
+    found: set[str] = set()
+    for path in (plan_file, null_space_plan_file):
+        with np.load(path, allow_pickle=False) as archive:
+            meta = json.loads(str(archive["meta"]))
+        assert set(meta) <= set(documented), path
+        found |= set(meta)
+        for section in ("gradient_projection", "smoothing", "weights", "limits"):  # their fields, named
+            for field in meta[section]:
+                assert f"`{field}`" in documented[section], (section, field)
+    assert found == set(documented)
