@@ -124,3 +124,14 @@ def test_command_line_inspect_reports_mobility():
     assert data["actuated"] == ["theta_1", "theta_2", "theta_3", "zeta_1", "zeta_2"]
     assert data["redundant"] == ["zeta_1", "zeta_2"]
     assert {j["name"] for j in data["joints"] if j["role"] == "locked"} == {"zeta_3"}
+
+
+def test_a_misspelt_xacro_argument_is_refused_naming_the_nearest(tmp_path):
+    """xacro passes an argument that no <xacro:arg> declares over in silence: redres refuses it."""
+    from pathlib import Path
+
+    delta = Path(__file__).parent / "data" / "delta" / "delta.urdf.xacro"
+    with pytest.raises(DescriptionError, match=r"unknown xacro argument 'platfrom'; did you mean 'platform'\?"):
+        redres.load(delta, trust_xacro=True, platfrom="leg")
+    assert redres.load(delta, trust_xacro=True, platform="floating").model.nq > redres.load(
+        delta, trust_xacro=True, platform="leg").model.nq  # the declared one is taken: a free-flyer's 7 more

@@ -10,7 +10,7 @@ from ..exceptions import DescriptionError
 from .arm_sidecar import ARM_SIDECAR, read_arm_sidecar
 from .description import read_description
 from .robot_model import RobotModel
-from .variants import match_variant
+from .variants import check_arguments, match_variant
 
 _ROBOT_SUFFIXES = (ARM_SIDECAR, ".urdf.xacro", ".xacro", ".urdf")
 
@@ -93,6 +93,7 @@ def load(name_or_path: str | os.PathLike, trust_xacro: bool = False, task_frame:
         if xacro_args:
             raise DescriptionError(f"xacro arguments {sorted(xacro_args)} given for a serial arm", file=str(path))
         return RobotModel(read_arm_sidecar(path))
+    check_arguments(path, xacro_args)
     variant = match_variant(path, xacro_args.pop("variant", None))
     if variant is not None:
         xacro_args["variant"] = variant

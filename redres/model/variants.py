@@ -7,12 +7,15 @@ A xacro description declares them in its ``<redres>`` element as
 
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 from lxml import etree
 
 from ..exceptions import DescriptionError
+from ..formats import unknown_key_message
 
 
 @dataclass(frozen=True)
@@ -72,3 +75,28 @@ def match_variant(path: Path, given: str | None) -> str | None:
         if name.casefold() == given.casefold():
             return name
     raise DescriptionError(f"unknown variant {given!r}; valid: {', '.join(variants.names)}", file=str(path))
+
+
+def check_arguments(path: Path, given: Iterable[str]) -> None:
+    """Refuse xacro arguments that the description ``path`` neither declares (``<xacro:arg name=...>``)
+    nor reads (``$(arg name)``), naming the nearest one; a description that includes other files is
+    not checked (their arguments count too).
+
+    Raises:
+        DescriptionError: An argument is not declared.
+    """
+    given = list(given)
+    if not given or path.suffix != ".xacro":
+        return
+    root = etree.parse(str(path)).getroot()
+    names, includes = set(), False
+    for element in root.iter(etree.Element):
+        localname = etree.QName(element).localname
+        if localname == "arg" and element.get("name"):
+            names.add(element.get("name"))
+        includes = includes or localname == "include"
+    names.update(re.findall(r"\$\(arg\s+([^\s)]+)\)", path.read_text(errors="replace")))
+    for name in given:
+        if name not in names and not includes:
+            raise DescriptionError(unknown_key_message(name, sorted(names), kind="xacro argument"), file=str(path))
+
