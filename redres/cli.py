@@ -234,6 +234,23 @@ def _speed_warnings(robot, plan) -> list[str]:
     return lines
 
 
+def _end_warning(robot, plan) -> list[str]:
+    """A line if ``plan`` ends with an actuator still moving (the last central difference of its inputs
+    beyond 1 % of its velocity limit, or 1e-3 m/s or rad/s without one): the smoothing prices the final
+    velocity (c_fv), it does not hold it at 0, and a drive stops at the last point at once."""
+    speeds = np.abs(np.gradient(plan.actuated, plan.t, axis=0, edge_order=2)[-1])
+    limits = robot.velocity_limit[robot.actuated_v]
+    thresholds = np.where(np.isfinite(limits) & (limits > 0), 0.01 * limits, 1e-3)
+    moving = [(name, speed) for name, speed, threshold in zip(robot.actuated_names, speeds, thresholds)
+              if speed > threshold]
+    if not moving:
+        return []
+    name, speed = max(moving, key=lambda item: item[1])
+    return [f"  warning: the plan ends with {len(moving)} actuator(s) still moving ({name} at {speed:.3g} "
+            f"{robot.actuated_units[name]}/s): the final velocity is a cost (c_fv), not a constraint, and "
+            "drives stop at the last point at once"]
+
+
 def _command_plan(args: argparse.Namespace) -> None:
     from .planning import plan
 
@@ -256,7 +273,7 @@ def _command_plan(args: argparse.Namespace) -> None:
     result = plan(robot, args.task, config or args.config, progress=ProgressBar())  # None: the robot's defaults
     out = result.save(args.out)
     print(_summary(result))
-    for line in _speed_warnings(robot, result):
+    for line in _speed_warnings(robot, result) + _end_warning(robot, result):
         print(line)
     print(f"  wrote {out}")
     if args.plots:

@@ -177,3 +177,26 @@ def test_every_argument_has_help_and_the_command_an_example(name, capsys):
     assert examples and all(example.startswith(f"redres {name} ") for example in examples)
     for example in examples:  # each example is a valid invocation
         assert build_parser().parse_args(example.split()[1:]).command == name
+
+
+@pytest.mark.parametrize("variant, moving", [("PRRR+2RRR", ["zeta_1"]), ("3RRR", [])])
+def test_plan_says_when_it_ends_with_an_actuator_moving(tmp_path, capsys, variant, moving):
+    """The final velocity is a cost (c_fv), not a constraint: the bundled PRRR+2RRR ends with its carriage
+    near its speed limit. The last speed here is the one-sided second-order difference, written out."""
+    import numpy as np
+
+    out = tmp_path / "plan.npz"
+    assert main(["plan", "3prrr", "--variant", variant, "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    plan = redres.Plan.load(out)
+    robot = redres.load("3prrr", variant=variant)
+    p, dt = plan.actuated, plan.t[1] - plan.t[0]
+    last = np.abs(3 * p[-1] - 4 * p[-2] + p[-3]) / (2 * dt)
+    limits = robot.velocity_limit[robot.actuated_v]
+    found = [name for name, speed, limit in zip(plan.actuated_names, last, limits) if speed > 0.01 * limit]
+    assert found == moving
+    if moving:
+        speed = last[plan.actuated_names.index(moving[0])]
+        assert f"still moving ({moving[0]} at {speed:.3g} m/s)" in printed
+    else:
+        assert "still moving" not in printed
