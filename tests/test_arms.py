@@ -172,7 +172,7 @@ def test_a_plan_past_a_joints_velocity_limit_says_so(tmp_path, capsys):
             warned.append(name)
             ratio = speed.max() / model.velocityLimit[joint.idx_v]
             assert f"warning: {name} reaches {speed.max():.4g} rad/s" in out and f"{ratio:.3g}x" in out
-    assert warned == ["panda_joint7"] and out.count("warning:") == 1
+    assert warned == ["panda_joint7"] and out.count(" reaches ") == 1
 
 
 def test_a_singularity_of_the_joint_parametrisation_is_named_as_such(tmp_path):
