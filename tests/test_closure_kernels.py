@@ -254,6 +254,20 @@ def test_task_rows_newton_finds_the_same_roots_and_failures(task_robot: redres.R
     _assert_same_newton(task_robot, monkeypatch, 18, 0.005)
 
 
+def _point_pairs(model, body: int, world, points: np.ndarray) -> list[int]:
+    """Frames at ``points`` of ``body`` (its own coordinates), each followed by a world-fixed frame
+    where that point lies at the body's placement ``world``: cut pairs that close at that placement."""
+    import pinocchio as pin
+
+    frames = []
+    for k, point in enumerate(points):
+        frames.append(model.addFrame(pin.Frame(f"on_body_{k}", body, pin.SE3(np.eye(3), point),
+                                               pin.FrameType.OP_FRAME)))
+        frames.append(model.addFrame(pin.Frame(f"fixed_{k}", 0, pin.SE3(np.eye(3), world.act(point)),
+                                               pin.FrameType.OP_FRAME)))
+    return frames
+
+
 def test_newton_turns_a_spherical_joint_onto_its_closed_form_root() -> None:
     """A prismatic joint (held) carrying a spherical one whose frame points (1, 0, 0) and (0, 1, 0)
     must meet two world points placed by a known rotation R*: the compiled Newton steps on the
@@ -272,12 +286,7 @@ def test_newton_turns_a_spherical_joint_onto_its_closed_form_root() -> None:
     data = model.createData()
     pin.framesForwardKinematics(model, data, q_star)
     world = data.oMi[ball]
-    frames = []
-    for k, point in enumerate(np.eye(3)[:2]):
-        frames.append(model.addFrame(pin.Frame(f"on_ball_{k}", ball, pin.SE3(np.eye(3), point),
-                                               pin.FrameType.OP_FRAME)))
-        frames.append(model.addFrame(pin.Frame(f"fixed_{k}", 0, pin.SE3(np.eye(3), world.act(point)),
-                                               pin.FrameType.OP_FRAME)))
+    frames = _point_pairs(model, ball, world, np.eye(3)[:2])
     tree = TreeKinematics(model, frames)
     assert tree.vectorized
     rng = np.random.default_rng(4)
@@ -352,12 +361,7 @@ def test_newton_places_a_free_body_at_its_closed_form_root(kind: str) -> None:
     data = model.createData()
     pin.forwardKinematics(model, data, q_star)
     world = data.oMi[body]
-    frames = []
-    for k, point in enumerate(np.vstack([np.zeros(3), np.eye(3)[:2]])):
-        frames.append(model.addFrame(pin.Frame(f"on_body_{k}", body, pin.SE3(np.eye(3), point),
-                                               pin.FrameType.OP_FRAME)))
-        frames.append(model.addFrame(pin.Frame(f"fixed_{k}", 0, pin.SE3(np.eye(3), world.act(point)),
-                                               pin.FrameType.OP_FRAME)))
+    frames = _point_pairs(model, body, world, np.vstack([np.zeros(3), np.eye(3)[:2]]))
     tree = TreeKinematics(model, frames)
     assert tree.vectorized
     rows = _ROWS.get(kind, _ROWS["free-flyer"])

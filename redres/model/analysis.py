@@ -1,4 +1,4 @@
-"""The analysis of a closed chain at load time: joints, task, loop rows, mobility, working mode.
+"""The analysis of a closed chain at load time: joints, task, home, loop rows, idle freedoms, mobility.
 
 From a :class:`~redres.model.description.RobotDescription`: the tree and its cuts, the actuated,
 redundant and passive joints, the task frame and coordinates, the assembled home configuration;
@@ -6,9 +6,9 @@ then, at a few random assembled configurations, the structural rank of the loop 
 (planar robots have rows that vanish identically) with an independent row set, the idle
 freedoms (motions left free with the actuators locked and the task coordinates held, such as
 the spin of a rod between two spherical joints: :func:`find_idle_freedoms`), the mobility
-checked against the actuators, the idle freedoms and the task, and the diagonal blocks of the
-inverse-kinematics Jacobian's block-triangular form whose determinants' signs are the working
-mode. Each step is a function; :class:`~redres.model.robot_model.RobotModel` runs them once.
+checked against the actuators, the idle freedoms and the task, and the velocity layout of the
+inverse kinematics (the working mode's blocks are in :mod:`~redres.model.mode_blocks`). Each step
+is a function; :class:`~redres.model.robot_model.RobotModel` runs them once.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from .closure import LoopConstraint
 from .description import RobotDescription
 from .joint_substitution import open_missing_limits, substitute_joints
 from .kinematics_data import KinematicsData
-from .structure import maximum_matching, null_space, pivoted_columns, strong_components
+from .structure import null_space, pivoted_columns
 from .task_coordinates import COORDINATES, TaskCoordinates
 
 _RANK_SAMPLES = 4
@@ -73,26 +73,6 @@ class IdleFreedom:
     held_v: int
     joints: tuple[str, ...]
     motion: np.ndarray
-
-
-@dataclass(frozen=True)
-class ModeBlock:
-    """A square block of the inverse-kinematics Jacobian whose determinant's sign is part of the
-    working mode: a diagonal block of its block-triangular form or, where such a block holds
-    several legs coupled through a platform, one leg's point block (``cut`` set; see
-    :func:`find_mode_blocks`).
-
-    Attributes:
-        rows: Row indices in the stacked (loop rows, task rows) system.
-        columns: Column indices among the inverse kinematics' unknown velocities.
-        joints: Names of the joints of ``columns``.
-        cut: For a leg's point block, the loop cut whose point it is; None for a diagonal block.
-    """
-
-    rows: np.ndarray
-    columns: np.ndarray
-    joints: tuple[str, ...]
-    cut: str | None = None
 
 
 @dataclass(frozen=True)
@@ -364,7 +344,7 @@ def select_rows(data: KinematicsData, samples: list[np.ndarray], source: str) ->
     return rows
 
 
-def _velocity_joint_ids(model: pin.Model) -> np.ndarray:
+def velocity_joint_ids(model: pin.Model) -> np.ndarray:
     """The id of the joint of each velocity coordinate (nv,)."""
     ids = np.zeros(model.nv, dtype=int)
     for index in range(1, model.njoints):
@@ -373,19 +353,9 @@ def _velocity_joint_ids(model: pin.Model) -> np.ndarray:
     return ids
 
 
-def _velocity_joints(model: pin.Model) -> list[str]:
+def velocity_joint_names(model: pin.Model) -> list[str]:
     """The name of the joint of each velocity coordinate (nv,)."""
-    return [model.names[int(index)] for index in _velocity_joint_ids(model)]
-
-
-def _branches(model: pin.Model) -> np.ndarray:
-    """The branch of each joint id: the id of the joint below the universe that supports it (0 for
-    the universe). The legs of a parallel robot, and a floating platform, are branches of its tree."""
-    branch = np.zeros(model.njoints, dtype=int)
-    for index in range(1, model.njoints):
-        parent = model.parents[index]
-        branch[index] = index if parent == 0 else branch[parent]
-    return branch
+    return [model.names[int(index)] for index in velocity_joint_ids(model)]
 
 
 def find_idle_freedoms(data: KinematicsData, joints: JointSets, q: np.ndarray, source: str) -> list[IdleFreedom]:
@@ -411,7 +381,7 @@ def find_idle_freedoms(data: KinematicsData, joints: JointSets, q: np.ndarray, s
         return []
     held = np.sort(pivoted_columns(free.T)[:free.shape[1]])
     motions = free @ np.linalg.inv(free[held])
-    names = _velocity_joints(data.model)
+    names = velocity_joint_names(data.model)
     freedoms = []
     for k, column in enumerate(held):
         moving = np.abs(motions[:, k]) > 1e-9 * np.abs(motions[:, k]).max()
@@ -481,80 +451,7 @@ def velocity_layout(data: KinematicsData, joints: JointSets, idle: list[IdleFree
     return VelocityLayout(
         unknown_v=unknown_v, passive_v=passive_v, held_v=held_v, task_columns=columns if direct else None,
         task_signs=selector[np.arange(len(columns)), columns] if direct else None,
-        task_joint_names=list(dict.fromkeys(_velocity_joints(data.model)[c] for c in columns)) if direct else [],
+        task_joint_names=list(dict.fromkeys(velocity_joint_names(data.model)[c] for c in columns)) if direct else [],
         elimination_v=np.setdiff1d(passive_v, columns) if direct else passive_v,
         other_actuators=others, redundant_actuators=redundant,
         other_rows=np.searchsorted(unknown_v, joints.actuated_v[others]))
-
-
-def find_mode_blocks(data: KinematicsData, joints: JointSets, layout: VelocityLayout,
-                     samples: list[np.ndarray]) -> list[ModeBlock]:
-    """The blocks whose determinants' signs are the working mode.
-
-    First the diagonal blocks of the inverse-kinematics Jacobian's block-triangular form (strongly
-    connected components of its sparsity pattern at the samples, after a maximum matching), in the
-    order of their first column, each block's rows and columns in increasing order. Then, for each
-    such block that holds several legs (branches of the tree other than the one carrying the task
-    frame, e.g. the three legs of a Delta coupled through its platform), one point block per
-    loop cut of those legs (:func:`leg_point_blocks`), so that a leg cannot change its branch
-    unseen while another one changes too and the block's sign stays."""
-    unknown_v = layout.unknown_v
-    matrices = [data.equations.system(data.states(q[None]))[1][0][:, unknown_v] for q in samples]
-    pattern = np.any([np.abs(matrix) > 1e-9 for matrix in matrices], axis=0)
-    matching = maximum_matching(pattern)
-    # matching[row] = column; edges column -> columns that the row matched to it touches
-    row_of = np.empty(len(matching), dtype=int)
-    row_of[matching] = np.arange(len(matching))
-    graph = pattern[row_of].astype(int)
-    velocity_joints = _velocity_joints(data.model)  # a spherical joint has three columns, one name
-    blocks = []
-    for columns in strong_components(graph):
-        if layout.task_columns is not None and np.isin(unknown_v[columns], layout.task_columns).all():
-            continue  # task coordinates that are tree joints: a constant block, never singular
-        names = tuple(dict.fromkeys(velocity_joints[unknown_v[c]] for c in columns))
-        blocks.append(ModeBlock(rows=np.sort(row_of[columns]), columns=columns, joints=names))
-    return blocks + leg_point_blocks(data, layout, blocks, pattern, matrices)
-
-
-def leg_point_blocks(data: KinematicsData, layout: VelocityLayout, blocks: list[ModeBlock], pattern: np.ndarray,
-                     matrices: list[np.ndarray]) -> list[ModeBlock]:
-    """One leg's point block per loop cut of the legs of the diagonal ``blocks`` that hold several legs.
-
-    A leg is a branch of the tree (:func:`_branches`) other than the branch that carries the task
-    frame (the platform's, the hub). The point block of a cut between a leg and the hub (or
-    another leg) is the square block of the cut's translation rows (the cut point's position)
-    against the leg's unknowns that move that point: the Jacobian of the leg's serial chain up to
-    the cut point. Its determinant vanishes only where that chain cannot move the point in some
-    direction (the leg's own singularity, e.g. a Delta's arm and rod in line), and its sign is
-    the leg's branch (the elbow out or in). A cut whose block is not square (the point moved by
-    more joints than it has translation rows), or is singular at a sample, gets none; the diagonal
-    block's sign still holds for it. The leg that carries the task frame has no cut of its own,
-    and is checked by its diagonal block only.
-
-    Args:
-        blocks: The diagonal blocks; pattern: the Jacobian's sparsity at the samples (rows, unknown);
-        matrices: the Jacobian at each sample (rows, unknown).
-    """
-    model, unknown_v = data.model, layout.unknown_v
-    branch_of_joint = _branches(model)
-    branch = branch_of_joint[_velocity_joint_ids(model)[unknown_v]]  # of each unknown column
-    hub = branch_of_joint[model.frames[data.frames[0]].parentJoint]  # frame 0 is the task frame
-    coupled = [b for b in blocks if len(set(branch[b.columns].tolist()) - {hub}) >= 2]
-    coupled_rows = np.concatenate([b.rows for b in coupled]) if coupled else np.zeros(0, dtype=int)
-    velocity_joints = _velocity_joints(model)
-    legs, start = [], 0
-    for loop in data.equations.loops:
-        rows = start + np.flatnonzero(loop.kept < 3)  # the kept translation rows, in the stacked system
-        start += len(loop.kept)
-        sides = [branch_of_joint[model.frames[frame].parentJoint] for frame in (loop.child_frame, loop.parent_frame)]
-        leg = next((side for side in sides if side not in (0, hub)), None)
-        if leg is None or not np.isin(rows, coupled_rows).any():
-            continue
-        columns = np.flatnonzero((branch == leg) & pattern[rows].any(axis=0))
-        if len(columns) != len(rows) or any(rank(m[np.ix_(rows, columns)]) < len(rows) for m in matrices):
-            continue
-        if any(np.array_equal(b.rows, rows) and np.array_equal(b.columns, columns) for b in blocks):
-            continue  # already a diagonal block
-        names = tuple(dict.fromkeys(velocity_joints[unknown_v[c]] for c in columns))
-        legs.append(ModeBlock(rows=rows, columns=columns, joints=names, cut=loop.name))
-    return legs

@@ -5,10 +5,10 @@ r"""Inverse and forward kinematics of a closed chain, and its working mode.
 * forward kinematics :math:`q(\Theta)` by Newton on the loop rows, actuators fixed.
 
 The working mode is read off the block-triangular form of the inverse-kinematics Jacobian (one
-diagonal block per leg for a parallel robot, :class:`~redres.model.analysis.ModeBlock`): the
+diagonal block per leg for a parallel robot, :class:`~redres.model.mode_blocks.ModeBlock`): the
 sign of each block's determinant can only change through a type-I singularity of that block.
 Where one block holds several legs coupled through a platform, each leg's point block adds its
-own sign (:func:`~redres.model.analysis.leg_point_blocks`), so the mode is checked per leg.
+own sign (:func:`~redres.model.mode_blocks.leg_point_blocks`), so the mode is checked per leg.
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ import numpy as np
 from ..exceptions import NotWithinLimits, PoseUnreachable, WorkingModeChanged
 from ..validate import finite_array
 from . import newton, turns
-from .analysis import ModeBlock, worst_loop
+from .analysis import worst_loop
+from .mode_blocks import ModeBlock
 
 if TYPE_CHECKING:
     from .robot_model import RobotModel
@@ -194,11 +195,13 @@ def solve_path(robot: RobotModel, poses: np.ndarray, redundant: np.ndarray, q_st
     # the step before. The path is the continuous one from the start, within the limits.
     angles = robot.angle_q
     path[:, angles] = np.unwrap(np.vstack([start[angles], path[:, angles]]), axis=0)[1:]
-    for k in np.flatnonzero(~within_limits(robot, path))[:1]:
+    outside = np.flatnonzero(~within_limits(robot, path))
+    if outside.size:
+        first = int(outside[0])
         try:
-            check_limits(robot, path[k], poses[k])
+            check_limits(robot, path[first], poses[first])
         except NotWithinLimits as error:
-            raise _at_step(error, int(k), times) from None
+            raise _at_step(error, first, times) from None
     return path
 
 

@@ -3,8 +3,9 @@ r"""The closed-chain robot model: a Pinocchio tree, its loop cuts and its actuat
 :class:`RobotModel` is the public face of the model package; its work is done in modules of one
 job each:
 
-* :mod:`~redres.model.analysis`: the analysis at load time (joints, task, independent loop rows,
-  mobility, working-mode blocks), run once;
+* :mod:`~redres.model.analysis`: the analysis at load time (joints, task, home, independent loop
+  rows, idle freedoms, mobility), run once, and :mod:`~redres.model.mode_blocks`: the working
+  mode's blocks;
 * :mod:`~redres.model.equations`: the closure equations (kept loop rows and task rows);
 * :mod:`~redres.model.newton`: Newton on them, compiled where it can be;
 * :mod:`~redres.model.inverse_kinematics`: inverse and forward kinematics, paths, working mode;
@@ -27,13 +28,14 @@ from dataclasses import replace
 import numpy as np
 
 from ..exceptions import ConfigError
-from . import analysis, differential, inverse_kinematics, turns
-from .analysis import IdleFreedom, Mobility, ModeBlock
+from . import analysis, differential, inverse_kinematics, mode_blocks, turns
+from .analysis import IdleFreedom, Mobility
 from .description import RobotDescription
 from .differential import RedundancyDerivatives, batch
 from .equations import ClosureEquations
 from .inverse_kinematics import ModeSigns
 from .kinematics_data import KinematicsData
+from .mode_blocks import ModeBlock
 
 __all__ = ["IdleFreedom", "Mobility", "ModeBlock", "RedundancyDerivatives", "RobotModel"]
 
@@ -104,7 +106,7 @@ class RobotModel:
                                                 source)
         self.layout = analysis.velocity_layout(self.data, self.joints, self.idle_freedoms, samples)
         self.task_joint_names = self.layout.task_joint_names
-        self.mode_blocks = analysis.find_mode_blocks(self.data, self.joints, self.layout, samples)
+        self.mode_blocks = mode_blocks.find_mode_blocks(self.data, self.joints, self.layout, samples)
         self.mode_signs = ModeSigns(self.mode_blocks)
         self.home_mode = self.working_mode(self.q_home)
         self.limited_joints = inverse_kinematics.LimitedJoints.of(self)
